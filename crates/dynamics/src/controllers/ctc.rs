@@ -1,0 +1,111 @@
+//! Computed-torque control (Table 1) on the nominal actuator-side model.
+
+use serde::{Deserialize, Serialize};
+
+use super::{diag, parse_bool, CtrlState, Ctx, Law, LinearGains, OptionalFilter};
+use crate::error::{Range, Result};
+use crate::params::{Params, Shape};
+use crate::plant::Plant;
+use crate::robot::Manipulator;
+use crate::{M3, V3};
+
+/// CTC: `u = M_H0 (qdd_d + kv de + kp e) + C_H0 qd + G_H0 [+ F_H0(qd)]`.
+///
+/// As printed, CTC has no friction term (NOTES 5), so it fights the Coulomb
+/// torque uncompensated; `friction_compensation` adds the nominal `F_H0`
+/// (link friction and rotor damping).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ctc {
+    /// Position gain `kp`, 1/s^2 (Table 1: 100).
+    pub kp: [f64; 3],
+    /// Velocity gain `kv`, 1/s (Table 1: 20).
+    pub kv: [f64; 3],
+    /// Add the nominal friction `F_H0(qd)` (default off, as printed).
+    pub friction_compensation: bool,
+    /// Optional low-pass filter in front.
+    #[serde(flatten)]
+    pub filter: OptionalFilter,
+}
+
+impl Default for Ctc {
+    fn default() -> Self {
+        Self {
+            kp: [100.0; 3],
+            kv: [20.0; 3],
+            friction_compensation: false,
+            filter: OptionalFilter::default(),
+        }
+    }
+}
+
+impl Law for Ctc {
+    #[inline]
+    fn control(&self, ctx: &Ctx, _xc: &CtrlState) -> (V3, CtrlState) {
+        let p = ctx.nominal;
+        let e = ctx.e();
+        let de = ctx.de();
+        let v = ctx.r.qdd + V3::from(self.kv).component_mul(&de) + V3::from(self.kp).component_mul(&e);
+        let t = p.torque_terms(&ctx.q, &ctx.qd);
+        // t.bias = C qd + F + N^2 Dm qd + G; without compensation keep C qd + G only.
+        let tau = if self.friction_compensation {
+            t.inertia * v + t.bias
+        } else {
+            t.inertia * v + t.bias
+                - p.robot.friction(&ctx.qd)
+                - p.actuator.reflected_damping().component_mul(&ctx.qd)
+        };
+        (p.volts(&tau), CtrlState::zeros())
+    }
+
+    fn filter(&self) -> Option<V3> {
+        self.filter.filter()
+    }
+
+    fn linear_gains(&self, nominal: &Plant, q: &V3) -> LinearGains {
+        let mh = nominal.mass_matrix_h(q);
+        let mut kv = mh * diag(&self.kv);
+        if self.friction_compensation {
+            kv -= viscous_volts(nominal);
+        }
+        LinearGains {
+            kp: mh * diag(&self.kp),
+            kv,
+            ka: M3::zeros(),
+        }
+    }
+}
+
+/// `(N Kt)^-1 (v + N^2 Dm)` as a diagonal matrix: the linear part of `F_H0`.
+pub(super) fn viscous_volts(p: &Plant) -> M3 {
+    let b = V3::from(p.robot.viscous) + p.actuator.reflected_damping();
+    M3::from_diagonal(&b.component_div(&p.actuator.torque_per_volt()))
+}
+
+impl Params for Ctc {
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&str, Shape, &mut [f64])) {
+        f("kp", Shape::Vector(3), &mut self.kp);
+        f("kv", Shape::Vector(3), &mut self.kv);
+        f("gamma", Shape::Vector(3), &mut self.filter.gamma);
+    }
+    fn options(&self) -> Vec<(String, String, &'static [&'static str])> {
+        vec![
+            ("friction_compensation".into(), self.friction_compensation.to_string(), &["true", "false"]),
+            ("lpf".into(), self.filter.lpf.to_string(), &["true", "false"]),
+        ]
+    }
+    fn set_option(&mut self, path: &str, value: &str) -> Result<bool> {
+        match path {
+            "friction_compensation" => self.friction_compensation = parse_bool(path, value)?,
+            "lpf" => self.filter.lpf = parse_bool(path, value)?,
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+    /// `kp, kv > 0` (a Hurwitz error polynomial), `gamma > 0`.
+    fn validate(&self) -> Result<()> {
+        Range::Positive.check_all("kp", &self.kp)?;
+        Range::Positive.check_all("kv", &self.kv)?;
+        Range::Positive.check_all("gamma", &self.filter.gamma)
+    }
+}

@@ -1,0 +1,257 @@
+//! The four controllers of Table 1 and an open-loop `u = 0` for tests.
+//!
+//! Each law maps the measured state to a voltage `u` and may carry its own
+//! states (the PID-SMC integral of `S`, the IOSMC parameter estimates),
+//! which the RK4 loop integrates with everything else. The model-based laws
+//! (CTC, SMC, IOSMC) use the **nominal** plant, the parameters before any
+//! event; none sees the disturbance.
+
+mod ctc;
+mod iosmc;
+mod pid_smc;
+mod smc;
+
+pub use ctc::Ctc;
+pub use iosmc::Iosmc;
+pub use pid_smc::PidSmc;
+pub use smc::Smc;
+
+use nalgebra::SVector;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::params::{Params, Shape};
+use crate::plant::Plant;
+use crate::trajectory::RefSample;
+use crate::{M3, V3};
+
+/// Largest number of controller states (IOSMC: 9 parameter estimates).
+pub const MAX_STATES: usize = 9;
+/// Controller state vector (unused entries stay zero).
+pub type CtrlState = SVector<f64, MAX_STATES>;
+
+/// What a law sees at one RK4 stage.
+#[derive(Debug, Clone, Copy)]
+pub struct Ctx<'a> {
+    /// Time, s.
+    pub t: f64,
+    /// Measured joint positions.
+    pub q: V3,
+    /// Measured joint velocities.
+    pub qd: V3,
+    /// Reference at `t`.
+    pub r: &'a RefSample,
+    /// The plant's true acceleration; only meaningful for laws behind the
+    /// filter (it depends on `u_f`, a state, so there is no algebraic loop).
+    pub qdd: V3,
+    /// The nominal plant (model-based laws only).
+    pub nominal: &'a Plant,
+}
+
+impl Ctx<'_> {
+    /// Tracking error `e = q_d - q` (eq 23).
+    #[inline]
+    pub fn e(&self) -> V3 {
+        self.r.q - self.q
+    }
+    /// `de = qd_d - qd`.
+    #[inline]
+    pub fn de(&self) -> V3 {
+        self.r.qd - self.qd
+    }
+}
+
+/// Linear part of a law around the reference, in volts:
+/// `u ~ kp e + kv de + ka dde` (switching terms left out). Used only by the
+/// step-size bound ([`crate::stability`]).
+#[derive(Debug, Clone, Copy)]
+pub struct LinearGains {
+    /// Volts per rad of `e`.
+    pub kp: M3,
+    /// Volts per rad/s of `de`.
+    pub kv: M3,
+    /// Volts per rad/s^2 of `dde`.
+    pub ka: M3,
+}
+
+/// A control law.
+pub trait Law {
+    /// Voltage `u` and the derivative of the law's own states.
+    fn control(&self, ctx: &Ctx, xc: &CtrlState) -> (V3, CtrlState);
+    /// Initial controller states.
+    fn initial_state(&self, _nominal: &Plant) -> CtrlState {
+        CtrlState::zeros()
+    }
+    /// Filter bandwidth `gamma` if the law sits behind the low-pass filter.
+    fn filter(&self) -> Option<V3>;
+    /// Linearisation for the stability bound.
+    fn linear_gains(&self, nominal: &Plant, q: &V3) -> LinearGains;
+}
+
+/// `sat(x) = clamp(x, -1, 1)`, the boundary-layer switching of Table 1.
+#[inline]
+pub fn sat(x: f64) -> f64 {
+    x.clamp(-1.0, 1.0)
+}
+
+/// Which controller, with its gains. Serialises as `{"kind": "pid_smc", ...}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ControllerSpec {
+    /// The proposed model-free PID-SMC (eqs 25-28).
+    PidSmc(PidSmc),
+    /// Computed-torque control (Table 1).
+    Ctc(Ctc),
+    /// Sliding-mode control on the nominal model (Table 1).
+    Smc(Smc),
+    /// Slotine-Li adaptive sliding mode ("IOSMC", Table 1 / NOTES 5).
+    Iosmc(Iosmc),
+    /// `u = 0`: the free robot, for invariance tests.
+    OpenLoop(OpenLoop),
+}
+
+/// The controller names accepted by [`ControllerSpec::by_name`].
+pub const NAMES: &[&str] = &["pid_smc", "ctc", "smc", "iosmc", "open_loop"];
+
+impl ControllerSpec {
+    /// A controller with Table 1's gains, by name.
+    pub fn by_name(name: &str) -> Result<Self> {
+        Ok(match name {
+            "pid_smc" => Self::PidSmc(PidSmc::default()),
+            "ctc" => Self::Ctc(Ctc::default()),
+            "smc" => Self::Smc(Smc::default()),
+            "iosmc" => Self::Iosmc(Iosmc::default()),
+            "open_loop" => Self::OpenLoop(OpenLoop),
+            _ => {
+                return Err(Error::UnknownController {
+                    name: name.into(),
+                    known: NAMES[..4].join(", "),
+                })
+            }
+        })
+    }
+
+    /// The name of this controller.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::PidSmc(_) => "pid_smc",
+            Self::Ctc(_) => "ctc",
+            Self::Smc(_) => "smc",
+            Self::Iosmc(_) => "iosmc",
+            Self::OpenLoop(_) => "open_loop",
+        }
+    }
+
+    /// The law as a trait object (for set-up code; the run loop matches).
+    pub fn law(&self) -> &dyn Law {
+        match self {
+            Self::PidSmc(c) => c,
+            Self::Ctc(c) => c,
+            Self::Smc(c) => c,
+            Self::Iosmc(c) => c,
+            Self::OpenLoop(c) => c,
+        }
+    }
+}
+
+impl Params for ControllerSpec {
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&str, Shape, &mut [f64])) {
+        match self {
+            Self::PidSmc(c) => c.visit_mut(f),
+            Self::Ctc(c) => c.visit_mut(f),
+            Self::Smc(c) => c.visit_mut(f),
+            Self::Iosmc(c) => c.visit_mut(f),
+            Self::OpenLoop(_) => {}
+        }
+    }
+    fn options(&self) -> Vec<(String, String, &'static [&'static str])> {
+        match self {
+            Self::Ctc(c) => c.options(),
+            Self::Smc(c) => c.options(),
+            Self::Iosmc(c) => c.options(),
+            _ => Vec::new(),
+        }
+    }
+    fn set_option(&mut self, path: &str, value: &str) -> Result<bool> {
+        match self {
+            Self::Ctc(c) => c.set_option(path, value),
+            Self::Smc(c) => c.set_option(path, value),
+            Self::Iosmc(c) => c.set_option(path, value),
+            _ => Ok(false),
+        }
+    }
+    fn validate(&self) -> Result<()> {
+        match self {
+            Self::PidSmc(c) => c.validate(),
+            Self::Ctc(c) => c.validate(),
+            Self::Smc(c) => c.validate(),
+            Self::Iosmc(c) => c.validate(),
+            Self::OpenLoop(_) => Ok(()),
+        }
+    }
+}
+
+/// `u = 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct OpenLoop;
+
+impl Law for OpenLoop {
+    fn control(&self, _ctx: &Ctx, _xc: &CtrlState) -> (V3, CtrlState) {
+        (V3::zeros(), CtrlState::zeros())
+    }
+    fn filter(&self) -> Option<V3> {
+        None
+    }
+    fn linear_gains(&self, _nominal: &Plant, _q: &V3) -> LinearGains {
+        LinearGains {
+            kp: M3::zeros(),
+            kv: M3::zeros(),
+            ka: M3::zeros(),
+        }
+    }
+}
+
+/// Optional low-pass filter in front of a comparison law (NOTES 5: off by
+/// default).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptionalFilter {
+    /// Put the filter of eq 13 in front of the law.
+    pub lpf: bool,
+    /// Its bandwidth, rad/s (used only when `lpf`).
+    pub gamma: [f64; 3],
+}
+
+impl Default for OptionalFilter {
+    fn default() -> Self {
+        Self {
+            lpf: false,
+            gamma: [20.0; 3],
+        }
+    }
+}
+
+impl OptionalFilter {
+    pub(crate) fn filter(&self) -> Option<V3> {
+        self.lpf.then(|| V3::from(self.gamma))
+    }
+}
+
+/// Parse a boolean option value.
+pub(crate) fn parse_bool(path: &str, value: &str) -> Result<bool> {
+    match value {
+        "true" | "True" | "1" => Ok(true),
+        "false" | "False" | "0" => Ok(false),
+        _ => Err(Error::InvalidOption {
+            path: path.into(),
+            value: value.into(),
+            allowed: "true, false".into(),
+        }),
+    }
+}
+
+/// `diag(v)` as a matrix.
+#[inline]
+pub(crate) fn diag(v: &[f64; 3]) -> M3 {
+    M3::from_diagonal(&V3::from(*v))
+}

@@ -1,0 +1,111 @@
+//! The proposed model-free PID-SMC (eqs 25-28, Table 1).
+
+use serde::{Deserialize, Serialize};
+
+use super::{diag, CtrlState, Ctx, Law, LinearGains};
+use crate::error::{Range, Result};
+use crate::params::{Params, Shape};
+use crate::plant::Plant;
+use crate::robot::sgn;
+use crate::V3;
+
+/// PID-SMC: `S = A1 e + A2 de + dde` (eq 25),
+/// `u = kp e + kd1 de + kd2 dde + kI int(S) + k sgn(S)` (eqs 26-28),
+/// always behind the low-pass filter of eq 13. No model term (Remark 4).
+/// `dde` uses the plant's true acceleration (NOTES 4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidSmc {
+    /// Proportional gain `kp` (eq 27), V/rad.
+    pub kp: [f64; 3],
+    /// Derivative gain `kd1` (eq 27).
+    pub kd1: [f64; 3],
+    /// Second-derivative gain `kd2` (eq 27); must be > 0 (eq 30).
+    pub kd2: [f64; 3],
+    /// Switching gain `k` (eq 28).
+    pub k: [f64; 3],
+    /// Integral gain `kI` (eq 28); must be > 0 (eq 29).
+    pub ki: [f64; 3],
+    /// Sliding-surface weight `A1` on `e` (eq 25).
+    pub a1: [f64; 3],
+    /// Sliding-surface weight `A2` on `de` (eq 25).
+    pub a2: [f64; 3],
+    /// Low-pass filter bandwidth `gamma`, rad/s (eq 12; NOTES 3: 20).
+    pub gamma: [f64; 3],
+}
+
+impl Default for PidSmc {
+    /// Table 1, with `gamma = 20` rad/s (NOTES 3).
+    fn default() -> Self {
+        Self {
+            kp: [50.0; 3],
+            kd1: [50.0; 3],
+            kd2: [10.0; 3],
+            k: [50.0; 3],
+            ki: [100.0; 3],
+            a1: [5.0; 3],
+            a2: [5.0; 3],
+            gamma: [20.0; 3],
+        }
+    }
+}
+
+impl Law for PidSmc {
+    #[inline]
+    fn control(&self, ctx: &Ctx, xc: &CtrlState) -> (V3, CtrlState) {
+        let e = ctx.e();
+        let de = ctx.de();
+        let dde = ctx.r.qdd - ctx.qdd;
+        let mut u = V3::zeros();
+        let mut dxc = CtrlState::zeros();
+        for i in 0..3 {
+            let s = self.a1[i] * e[i] + self.a2[i] * de[i] + dde[i]; // eq 25
+            u[i] = self.kp[i] * e[i] + self.kd1[i] * de[i] + self.kd2[i] * dde[i] // eq 27
+                + self.ki[i] * xc[i]
+                + self.k[i] * sgn(s); // eq 28
+            dxc[i] = s; // d/dt int(S)
+        }
+        (u, dxc)
+    }
+
+    fn filter(&self) -> Option<V3> {
+        Some(V3::from(self.gamma))
+    }
+
+    fn linear_gains(&self, _nominal: &Plant, _q: &V3) -> LinearGains {
+        LinearGains {
+            kp: diag(&self.kp),
+            kv: diag(&self.kd1),
+            ka: diag(&self.kd2),
+        }
+    }
+}
+
+impl Params for PidSmc {
+    fn visit_mut(&mut self, f: &mut dyn FnMut(&str, Shape, &mut [f64])) {
+        let s = Shape::Vector(3);
+        f("kp", s, &mut self.kp);
+        f("kd1", s, &mut self.kd1);
+        f("kd2", s, &mut self.kd2);
+        f("k", s, &mut self.k);
+        f("ki", s, &mut self.ki);
+        f("a1", s, &mut self.a1);
+        f("a2", s, &mut self.a2);
+        f("gamma", s, &mut self.gamma);
+    }
+
+    /// The sign conditions of the theorem: `kI > 0` (29), `kd2 > 0` (30),
+    /// `A1, A2 > 0` (positive definite, eq 22), `k >= 0`, `gamma > 0`
+    /// (eq 12), `kp, kd1` finite. The equalities (31)-(32) and the bound (33)
+    /// are reported by `check_conditions`, not enforced.
+    fn validate(&self) -> Result<()> {
+        Range::Finite.check_all("kp", &self.kp)?;
+        Range::Finite.check_all("kd1", &self.kd1)?;
+        Range::Positive.check_all("kd2", &self.kd2)?;
+        Range::NonNegative.check_all("k", &self.k)?;
+        Range::Positive.check_all("ki", &self.ki)?;
+        Range::Positive.check_all("a1", &self.a1)?;
+        Range::Positive.check_all("a2", &self.a2)?;
+        Range::Positive.check_all("gamma", &self.gamma)
+    }
+}

@@ -1,0 +1,163 @@
+//! Typed errors of the core. Every variant carries the offending parameter,
+//! so the binding can name it in the exception it raises.
+
+use thiserror::Error;
+
+/// Result alias of the core.
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Everything that can go wrong before or during a run.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum Error {
+    /// A parameter value is outside its allowed range (or not finite).
+    #[error("{path} = {value}: must be {allowed}")]
+    InvalidValue {
+        /// Dotted parameter path, e.g. `robot.mass[1]`.
+        path: String,
+        /// The rejected value.
+        value: f64,
+        /// Human-readable allowed range, e.g. `finite and > 0`.
+        allowed: String,
+    },
+    /// No parameter with this path exists.
+    #[error("unknown parameter {path:?}; known parameters: {known}")]
+    UnknownParameter {
+        /// The path as given.
+        path: String,
+        /// Comma-separated list of valid paths (or close matches).
+        known: String,
+    },
+    /// A value of the wrong shape was given for a parameter.
+    #[error("{path}: expected {expected} value(s), got {got}")]
+    Shape {
+        /// Dotted parameter path.
+        path: String,
+        /// Expected shape, e.g. `(3,)`.
+        expected: String,
+        /// What was given.
+        got: String,
+    },
+    /// An option (non-numeric parameter) got an unknown value.
+    #[error("{path} = {value:?}: must be one of {allowed}")]
+    InvalidOption {
+        /// Dotted parameter path.
+        path: String,
+        /// The rejected value.
+        value: String,
+        /// The allowed values.
+        allowed: String,
+    },
+    /// An event or switching time does not fall on an RK4 step boundary.
+    #[error("{path} = {time} s is not a multiple of dt = {dt} s; use a multiple of dt (e.g. {nearest} s)")]
+    OffGrid {
+        /// Dotted parameter path.
+        path: String,
+        /// The time given.
+        time: f64,
+        /// The step size.
+        dt: f64,
+        /// The nearest time that is on the step grid.
+        nearest: f64,
+    },
+    /// The step is beyond the RK4 stability bound of the stiffest mode.
+    #[error(
+        "dt = {dt} s is beyond the RK4 stability bound: the stiffest mode ({mode}) has rate \
+         {rate:.4e} 1/s, so the largest stable step is {max_dt:.4e} s; use dt <= {max_dt:.4e} s \
+         (or lower the gains / filter bandwidth)"
+    )]
+    StepTooLarge {
+        /// Requested step size.
+        dt: f64,
+        /// Largest step inside the stability region.
+        max_dt: f64,
+        /// Modulus of the stiffest eigenvalue, 1/s.
+        rate: f64,
+        /// Which mode limits the step.
+        mode: String,
+    },
+    /// An unknown controller name.
+    #[error("unknown controller {name:?}; known controllers: {known}")]
+    UnknownController {
+        /// The name given.
+        name: String,
+        /// Valid names.
+        known: String,
+    },
+    /// The run was interrupted by the caller (Ctrl-C).
+    #[error("interrupted")]
+    Interrupted,
+}
+
+impl Error {
+    /// The dotted path of the parameter at fault, if any.
+    pub fn path(&self) -> Option<&str> {
+        match self {
+            Error::InvalidValue { path, .. }
+            | Error::UnknownParameter { path, .. }
+            | Error::Shape { path, .. }
+            | Error::InvalidOption { path, .. }
+            | Error::OffGrid { path, .. } => Some(path),
+            Error::StepTooLarge { .. } => Some("dt"),
+            Error::UnknownController { .. } => Some("controller"),
+            Error::Interrupted => None,
+        }
+    }
+}
+
+/// Allowed range of a numeric parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Range {
+    /// Finite and `> 0`.
+    Positive,
+    /// Finite and `>= 0`.
+    NonNegative,
+    /// Finite.
+    Finite,
+}
+
+impl Range {
+    fn allowed(self) -> &'static str {
+        match self {
+            Range::Positive => "finite and > 0",
+            Range::NonNegative => "finite and >= 0",
+            Range::Finite => "finite",
+        }
+    }
+
+    /// Check one value; the path is only built when the check fails.
+    pub(crate) fn check(self, path: impl FnOnce() -> String, value: f64) -> Result<()> {
+        let ok = value.is_finite()
+            && match self {
+                Range::Positive => value > 0.0,
+                Range::NonNegative => value >= 0.0,
+                Range::Finite => true,
+            };
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::InvalidValue {
+                path: path(),
+                value,
+                allowed: self.allowed().into(),
+            })
+        }
+    }
+
+    /// Check every element of `data`, naming a failure `name[i]` (or `name`
+    /// for a single value).
+    pub(crate) fn check_all(self, name: &str, data: &[f64]) -> Result<()> {
+        for (i, &v) in data.iter().enumerate() {
+            self.check(
+                || {
+                    if data.len() == 1 {
+                        name.to_string()
+                    } else {
+                        format!("{name}[{i}]")
+                    }
+                },
+                v,
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,266 @@
+//! The manipulator: eq 1, `M(q) qdd + C(q, qd) qd + G(q) + F(qd) = tau`,
+//! and the 3-link SCARA of eqs 52-58.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Range, Result};
+use crate::{M3, V3};
+
+/// Rigid manipulator dynamics of eq 1 (torque side, joint coordinates).
+pub trait Manipulator {
+    /// Inertia matrix `M(q)`, symmetric positive definite (Property 1).
+    fn mass_matrix(&self, q: &V3) -> M3;
+    /// Centrifugal/Coriolis matrix `C(q, qd)` such that the torque is `C qd`.
+    fn coriolis(&self, q: &V3, qd: &V3) -> M3;
+    /// Gravity torque `G(q)`.
+    fn gravity(&self, q: &V3) -> V3;
+    /// Friction torque `F(qd)`.
+    fn friction(&self, qd: &V3) -> V3;
+}
+
+/// Which reading of eqs 53-58 to use (NOTES section 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelVariant {
+    /// `cos(q2)` restored in the `m3` terms of D11 and D12, and `C` derived
+    /// from `M` by Christoffel symbols, so `dM/dt - 2C` is skew-symmetric
+    /// (Property 2 holds exactly).
+    #[default]
+    Consistent,
+    /// D11, D12 and C11, C12, C21 exactly as printed. This **violates
+    /// Property 2** (eq 7) and is offered only to mimic the authors' model.
+    AsPrinted,
+}
+
+impl ModelVariant {
+    /// Names accepted by [`ModelVariant::parse`].
+    pub const NAMES: &'static [&'static str] = &["consistent", "as_printed"];
+
+    /// Parse `consistent` / `as_printed`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "consistent" => Some(Self::Consistent),
+            "as_printed" => Some(Self::AsPrinted),
+            _ => None,
+        }
+    }
+
+    /// The name of this variant.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Consistent => "consistent",
+            Self::AsPrinted => "as_printed",
+        }
+    }
+}
+
+/// Parameters of the SCARA of eqs 52-58 (SI units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scara {
+    /// Link masses `m1, m2, m3` in kg (paper: 1, 0.8, 0.5).
+    pub mass: [f64; 3],
+    /// Link lengths `l1, l2, l3` in m (not given; NOTES 1: 1 m each).
+    pub length: [f64; 3],
+    /// `D33 = d33_coeff * m3 * l3^2` (not given; NOTES 1: 1/3, a uniform rod
+    /// about its joint axis).
+    pub d33_coeff: f64,
+    /// Viscous friction `v_i`, N m s/rad (paper: 0.2).
+    pub viscous: [f64; 3],
+    /// Coulomb ("dynamic") friction `p_i`, N m (paper: 12).
+    pub coulomb: [f64; 3],
+    /// Reading of the printed matrices.
+    #[serde(default)]
+    pub variant: ModelVariant,
+}
+
+impl Default for Scara {
+    /// The paper's robot (Wai et al., 2004) with the NOTES defaults.
+    fn default() -> Self {
+        Self {
+            mass: [1.0, 0.8, 0.5],
+            length: [1.0, 1.0, 1.0],
+            d33_coeff: 1.0 / 3.0,
+            viscous: [0.2; 3],
+            coulomb: [12.0; 3],
+            variant: ModelVariant::Consistent,
+        }
+    }
+}
+
+/// `sgn(x)` with `sgn(0) = 0`, as in eq 28 and the Coulomb term of eq 52.
+#[inline]
+pub fn sgn(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+impl Scara {
+    /// Check every parameter is in range: masses, lengths, `d33_coeff` > 0;
+    /// friction >= 0.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        Range::Positive.check_all(&format!("{prefix}.mass"), &self.mass)?;
+        Range::Positive.check_all(&format!("{prefix}.length"), &self.length)?;
+        Range::Positive.check_all(&format!("{prefix}.d33_coeff"), &[self.d33_coeff])?;
+        Range::NonNegative.check_all(&format!("{prefix}.viscous"), &self.viscous)?;
+        Range::NonNegative.check_all(&format!("{prefix}.coulomb"), &self.coulomb)?;
+        Ok(())
+    }
+
+    /// The same robot with other masses (used to build the IOSMC regressor,
+    /// since `M` and `C` are linear in the masses).
+    pub fn with_mass(&self, mass: [f64; 3]) -> Self {
+        Self { mass, ..*self }
+    }
+
+    /// `M(q)` and `C(q, qd) qd` together, sharing `sin(q2)` and `cos(q2)`.
+    #[inline]
+    pub fn mass_and_coriolis_torque(&self, q: &V3, qd: &V3) -> (M3, V3) {
+        let (s2, c2) = q[1].sin_cos();
+        let m = self.mass_matrix_cs(c2);
+        let c = self.coriolis_cs(s2, qd);
+        (m, c * qd)
+    }
+
+    #[inline]
+    fn mass_matrix_cs(&self, c2: f64) -> M3 {
+        let [m1, m2, m3] = self.mass;
+        let [l1, l2, l3] = self.length;
+        // The m3 terms carry cos(q2) only in the consistent reading (NOTES 1).
+        let c2_m3 = match self.variant {
+            ModelVariant::Consistent => c2,
+            ModelVariant::AsPrinted => 1.0,
+        };
+        let d11 = l1 * l1 * m1 / 3.0
+            + (l1 * l1 + l1 * l2 * c2 + l2 * l2 / 3.0) * m2
+            + (l1 * l1 + 2.0 * l1 * l2 * c2_m3 + l2 * l2) * m3; // eq 53
+        let d12 = -(0.5 * l1 * l2 * c2 + l2 * l2 / 3.0) * m2 - (l1 * l2 * c2_m3 + l2 * l2) * m3; // eq 54
+        let d22 = l2 * l2 * m2 / 3.0 + l2 * l2 * m3; // eq 55
+        let d33 = self.d33_coeff * m3 * l3 * l3;
+        M3::new(d11, d12, 0.0, d12, d22, 0.0, 0.0, 0.0, d33)
+    }
+
+    #[inline]
+    fn coriolis_cs(&self, s2: f64, qd: &V3) -> M3 {
+        let [_, m2, m3] = self.mass;
+        let [l1, l2, _] = self.length;
+        let (qd1, qd2) = (qd[0], qd[1]);
+        match self.variant {
+            ModelVariant::Consistent => {
+                // Christoffel symbols of the first kind of eqs 53-55 with
+                // cos(q2) restored. M depends on q2 only, with
+                // dD11/dq2 = h, dD12/dq2 = -h/2, dD22/dq2 = 0, where
+                // h = -(m2 + 2 m3) l1 l2 sin(q2). Then
+                //   C11 = h/2 qd2, C12 = h/2 (qd1 - qd2), C21 = -h/2 qd1, C22 = 0,
+                // and dM/dt - 2C is skew-symmetric.
+                let h = -(m2 + 2.0 * m3) * l1 * l2 * s2;
+                M3::new(
+                    0.5 * h * qd2,
+                    0.5 * h * (qd1 - qd2),
+                    0.0,
+                    -0.5 * h * qd1,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                )
+            }
+            ModelVariant::AsPrinted => {
+                let a = l1 * l2 * s2;
+                let c11 = -a * qd2 * m2 - 2.0 * a * qd2 * m3; // eq 56
+                let c12 = -0.5 * a * qd2 * m2 - a * qd2 * m3; // eq 57
+                let c21 = -0.5 * a * qd1 * m2 - a * qd1 * m3; // eq 58
+                M3::new(c11, c12, 0.0, c21, 0.0, 0.0, 0.0, 0.0, 0.0)
+            }
+        }
+    }
+}
+
+impl Manipulator for Scara {
+    /// Eqs 53-55 (with NOTES 1's reading for the `consistent` variant).
+    fn mass_matrix(&self, q: &V3) -> M3 {
+        self.mass_matrix_cs(q[1].cos())
+    }
+
+    /// Eqs 56-58 as printed, or the Christoffel matrix of `M` (consistent).
+    fn coriolis(&self, q: &V3, qd: &V3) -> M3 {
+        self.coriolis_cs(q[1].sin(), qd)
+    }
+
+    /// SCARA joint axes are vertical: `G = 0` (NOTES 1).
+    fn gravity(&self, _q: &V3) -> V3 {
+        V3::zeros()
+    }
+
+    /// `v_i qd_i + p_i sgn(qd_i)` per joint (eq 52).
+    fn friction(&self, qd: &V3) -> V3 {
+        V3::from_fn(|i, _| self.viscous[i] * qd[i] + self.coulomb[i] * sgn(qd[i]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dm_dt(robot: &Scara, q: &V3, qd: &V3) -> M3 {
+        // Central difference of M along qd.
+        let h = 1e-6;
+        (robot.mass_matrix(&(q + qd * h)) - robot.mass_matrix(&(q - qd * h))) / (2.0 * h)
+    }
+
+    #[test]
+    fn skew_symmetry_consistent_and_not_as_printed() {
+        let consistent = Scara::default();
+        let printed = Scara {
+            variant: ModelVariant::AsPrinted,
+            ..Scara::default()
+        };
+        let mut worst_printed: f64 = 0.0;
+        for k in 0..50 {
+            let x = k as f64;
+            let q = V3::new((0.3 * x).sin(), 1.7 * (0.7 * x).cos(), 0.2 * x);
+            let qd = V3::new((1.1 * x).cos() * 2.0, (0.4 * x).sin() * 3.0, 0.5);
+            let n = dm_dt(&consistent, &q, &qd) - 2.0 * consistent.coriolis(&q, &qd);
+            assert!((n + n.transpose()).abs().max() < 1e-8, "N + N^T = {}", n + n.transpose());
+            let np = dm_dt(&printed, &q, &qd) - 2.0 * printed.coriolis(&q, &qd);
+            worst_printed = worst_printed.max((np + np.transpose()).abs().max());
+        }
+        assert!(worst_printed > 0.1, "as-printed C should violate Property 2");
+    }
+
+    #[test]
+    fn mass_matrix_positive_definite_and_symmetric() {
+        for variant in [ModelVariant::Consistent, ModelVariant::AsPrinted] {
+            let r = Scara { variant, ..Scara::default() };
+            for k in 0..64 {
+                let q = V3::new(0.0, k as f64 * 0.1, 0.0);
+                let m = r.mass_matrix(&q);
+                assert_eq!(m, m.transpose());
+                assert!(m.cholesky().is_some(), "{variant:?} q2 = {}", q[1]);
+            }
+        }
+    }
+
+    #[test]
+    fn linear_in_masses() {
+        let r = Scara::default();
+        let q = V3::new(0.1, 0.7, -0.3);
+        let qd = V3::new(0.4, -1.2, 0.9);
+        let mut m_sum = M3::zeros();
+        let mut c_sum = M3::zeros();
+        for i in 0..3 {
+            let mut unit = [0.0; 3];
+            unit[i] = r.mass[i];
+            m_sum += r.with_mass(unit).mass_matrix(&q);
+            c_sum += r.with_mass(unit).coriolis(&q, &qd);
+        }
+        assert!((m_sum - r.mass_matrix(&q)).abs().max() < 1e-14);
+        assert!((c_sum - r.coriolis(&q, &qd)).abs().max() < 1e-14);
+    }
+}

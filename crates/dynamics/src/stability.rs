@@ -1,0 +1,231 @@
+//! RK4 step-size bound of the stiffest closed-loop mode (NOTES 3).
+//!
+//! Around the reference, with the switching terms left out and `C` frozen,
+//! the law is `u ~ kp e + kv de + ka dde` (see [`LinearGains`]) and the
+//! plant `M_t qdd = N Kt u_app - B qd` with `M_t = M + N^2 Jm`,
+//! `B = diag(v + N^2 Dm)`. For the deviations `x = (q, qd, u_f)`:
+//!
+//! ```text
+//! unfiltered:  qdd = -M_t^-1 N Kt kp q - M_t^-1 (N Kt kv + B) qd
+//! filtered:    qdd = M_t^-1 (N Kt u_f - B qd)
+//!              du_f/dt = gamma (-kp q + (ka M_t^-1 B - kv) qd - (ka M_t^-1 N Kt + I) u_f)
+//! ```
+//!
+//! For PID-SMC the filter mode is `-gamma (I + kd2 M_H^-1)`, about
+//! `240 gamma` for the paper's robot at `q2 = 0`. The 9x9 Jacobian is
+//! evaluated at the initial state and along the reference (17 times over
+//! `[0, t_f]`) for every plant phase (before and after each event); for each
+//! eigenvalue `lambda` the largest `h` with `|R(h lambda)| <= 1` (RK4's
+//! stability function) is found, and the smallest over all is the bound.
+
+use nalgebra::{Complex, SMatrix};
+
+use crate::controllers::{ControllerSpec, LinearGains};
+use crate::error::{Error, Result};
+use crate::integrator::stability_modulus;
+use crate::plant::Plant;
+use crate::scenario::Scenario;
+use crate::{M3, V3};
+
+type M9 = SMatrix<f64, 9, 9>;
+
+/// The bound and where it comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepBound {
+    /// Largest stable step, s (infinite if no mode limits it).
+    pub max_dt: f64,
+    /// The limiting eigenvalue, 1/s.
+    pub eigenvalue: Complex<f64>,
+    /// Time on the reference where it was found, s (NaN: initial state).
+    pub t: f64,
+    /// Plant phase (0 before any event, i after event i).
+    pub phase: usize,
+    /// True if the controller sits behind the filter.
+    pub filtered: bool,
+}
+
+impl StepBound {
+    /// A description of the limiting mode for error messages.
+    pub fn mode(&self) -> String {
+        let at = if self.t.is_nan() {
+            "the initial state".to_string()
+        } else {
+            format!("q_d(t = {:.3} s)", self.t)
+        };
+        format!(
+            "eigenvalue {:.4e}{:+.4e}i of the linearised {} loop at {at}, plant phase {}",
+            self.eigenvalue.re,
+            self.eigenvalue.im,
+            if self.filtered { "filtered" } else { "unfiltered" },
+            self.phase
+        )
+    }
+}
+
+/// The Jacobian of the linearised closed loop (see the module docs).
+pub fn jacobian(plant: &Plant, gains: &LinearGains, gamma: Option<V3>, q: &V3) -> M9 {
+    let minv = plant
+        .inertia(q)
+        .try_inverse()
+        .unwrap_or(M3::repeat(f64::NAN));
+    let b = M3::from_diagonal(&(V3::from(plant.robot.viscous) + plant.actuator.reflected_damping()));
+    let g = M3::from_diagonal(&plant.actuator.torque_per_volt());
+    let mut a = M9::zeros();
+    a.fixed_view_mut::<3, 3>(0, 3).copy_from(&M3::identity());
+    match gamma {
+        Some(gamma) => {
+            let gm = M3::from_diagonal(&gamma);
+            a.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-minv * b));
+            a.fixed_view_mut::<3, 3>(3, 6).copy_from(&(minv * g));
+            a.fixed_view_mut::<3, 3>(6, 0).copy_from(&(-gm * gains.kp));
+            a.fixed_view_mut::<3, 3>(6, 3)
+                .copy_from(&(gm * (gains.ka * minv * b - gains.kv)));
+            a.fixed_view_mut::<3, 3>(6, 6)
+                .copy_from(&(-gm * (gains.ka * minv * g + M3::identity())));
+        }
+        None => {
+            a.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-minv * g * gains.kp));
+            a.fixed_view_mut::<3, 3>(3, 3)
+                .copy_from(&(-minv * (g * gains.kv + b)));
+        }
+    }
+    a
+}
+
+/// Largest `h` with `|R(h lambda)| <= 1` for a decaying eigenvalue
+/// (infinite for a non-decaying one, which no step size makes stable).
+pub fn max_step_for(lambda: Complex<f64>) -> f64 {
+    let r = lambda.norm();
+    if !(lambda.re < -1e-9 * r) || r == 0.0 {
+        return f64::INFINITY;
+    }
+    // |h lambda| <= 3 covers the whole stability region; scan then bisect.
+    let (z_re, z_im) = (lambda.re / r, lambda.im / r);
+    let stable = |s: f64| stability_modulus(s * z_re, s * z_im) <= 1.0;
+    let n = 600;
+    let mut lo = 0.0;
+    let mut hi = f64::NAN;
+    for i in 1..=n {
+        let s = 3.0 * i as f64 / n as f64;
+        if stable(s) {
+            lo = s;
+        } else {
+            hi = s;
+            break;
+        }
+    }
+    if hi.is_nan() {
+        return 3.0 / r;
+    }
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if stable(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo / r
+}
+
+/// Eigenvalues of the Jacobian: the full 9x9 behind the filter, the 6x6
+/// mechanical block without it (the filter rows are then zero). nalgebra's
+/// `complex_eigenvalues` iterates without limit, so the Schur form is asked
+/// for with an iteration cap; if it fails, the Gershgorin bound `||A||_inf`
+/// stands in as a conservative real eigenvalue.
+fn eigenvalues(a: &M9, filtered: bool) -> Vec<Complex<f64>> {
+    let n = if filtered { 9 } else { 6 };
+    let m = nalgebra::DMatrix::from_fn(n, n, |i, j| a[(i, j)]);
+    // Entries span ~1 to ~1e5, so a too-strict tolerance may not converge.
+    for eps in [1e-12, 1e-10, 1e-8] {
+        if let Some(schur) = nalgebra::linalg::Schur::try_new(m.clone(), eps, 10_000) {
+            return schur.complex_eigenvalues().iter().copied().collect();
+        }
+    }
+    let norm = m.row_iter().map(|r| r.abs().sum()).fold(0.0, f64::max);
+    vec![Complex::new(-norm, 0.0)]
+}
+
+/// The step bound of `controller` on `sc` (assumes both are valid).
+pub fn step_bound(sc: &Scenario, controller: &ControllerSpec) -> StepBound {
+    let law = controller.law();
+    let nominal = sc.nominal_plant();
+    let gamma = law.filter();
+    let mut best = StepBound {
+        max_dt: f64::INFINITY,
+        eigenvalue: Complex::new(0.0, 0.0),
+        t: f64::NAN,
+        phase: 0,
+        filtered: gamma.is_some(),
+    };
+    let samples = 16;
+    let points = std::iter::once((f64::NAN, V3::from(sc.initial.q))).chain(
+        (0..=samples).map(|i| {
+            let t = sc.t_final * i as f64 / samples as f64;
+            (t, sc.trajectory.sample(t).q)
+        }),
+    );
+    let phases = sc.plant_phases();
+    for (t, q) in points {
+        let gains = law.linear_gains(&nominal, &q);
+        for (phase, (_, plant)) in phases.iter().enumerate() {
+            let a = jacobian(plant, &gains, gamma, &q);
+            for lambda in eigenvalues(&a, gamma.is_some()) {
+                let h = max_step_for(lambda);
+                if h < best.max_dt {
+                    best = StepBound {
+                        max_dt: h,
+                        eigenvalue: lambda,
+                        t,
+                        phase,
+                        filtered: gamma.is_some(),
+                    };
+                }
+            }
+        }
+    }
+    best
+}
+
+/// Refuse a step beyond the bound.
+pub fn check_step(sc: &Scenario, controller: &ControllerSpec, dt: f64) -> Result<StepBound> {
+    let b = step_bound(sc, controller);
+    if dt > b.max_dt || b.max_dt.is_nan() {
+        return Err(Error::StepTooLarge {
+            dt,
+            max_dt: b.max_dt,
+            rate: b.eigenvalue.norm(),
+            mode: b.mode(),
+        });
+    }
+    Ok(b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controllers::PidSmc;
+
+    #[test]
+    fn real_eigenvalue_matches_real_axis_limit() {
+        let h = max_step_for(Complex::new(-1000.0, 0.0));
+        assert!((h * 1000.0 - crate::integrator::REAL_AXIS_LIMIT).abs() < 1e-6);
+        assert!(max_step_for(Complex::new(1.0, 0.0)).is_infinite());
+    }
+
+    #[test]
+    fn pid_smc_filter_mode_is_about_240_gamma() {
+        // NOTES 3: rate about 240 gamma at q2 = 0, i.e. dt < 0.0116 / gamma.
+        let sc = Scenario::paper();
+        for gamma in [20.0, 200.0] {
+            let c = ControllerSpec::PidSmc(PidSmc {
+                gamma: [gamma; 3],
+                ..PidSmc::default()
+            });
+            let b = step_bound(&sc, &c);
+            let rate = b.eigenvalue.norm() / gamma;
+            assert!((200.0..300.0).contains(&rate), "rate/gamma = {rate}");
+            assert!((b.max_dt * gamma - 0.0116).abs() < 0.002, "{}", b.max_dt);
+        }
+    }
+}

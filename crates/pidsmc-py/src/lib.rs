@@ -1,0 +1,34 @@
+//! Python bindings of the `pidsmc` core: conversion, validation and error
+//! mapping only; the physics lives in `crates/dynamics`.
+
+mod controllers;
+mod convert;
+mod errors;
+mod scenario;
+mod simulate;
+
+use pyo3::prelude::*;
+
+/// The paper's standard test with the NOTES defaults.
+#[pyfunction]
+fn paper_scenario() -> scenario::PyScenario {
+    scenario::PyScenario { inner: dynamics::Scenario::paper() }
+}
+
+/// The extension module `pidsmc._core`.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<scenario::PyScenario>()?;
+    m.add_class::<scenario::PyRobot>()?;
+    m.add_class::<controllers::PyPidSmc>()?;
+    m.add_class::<controllers::PyCtc>()?;
+    m.add_class::<controllers::PySmc>()?;
+    m.add_class::<controllers::PyIosmc>()?;
+    m.add_class::<simulate::PySimResult>()?;
+    m.add_function(wrap_pyfunction!(paper_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::max_stable_dt, m)?)?;
+    m.add_function(wrap_pyfunction!(controllers::_controller_from_json, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

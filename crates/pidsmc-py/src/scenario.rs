@@ -1,0 +1,281 @@
+//! `Scenario` and its `robot` view.
+
+use dynamics::params::Params;
+use dynamics::plant::Plant;
+use dynamics::robot::Manipulator;
+use dynamics::{Scenario, V3};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyString, PyTuple};
+
+use crate::convert::{mat_out, param_out, rows3, to_f64_array, vec_out};
+use crate::errors::{type_error, IntoPy};
+
+/// Write a `{path: value}` mapping into anything with dotted parameters,
+/// validating once at the end.
+pub fn apply_mapping<P: Params>(py: Python<'_>, target: &mut P, values: &Bound<'_, PyDict>) -> PyResult<()> {
+    for (key, value) in values.iter() {
+        let path: String = key.extract().map_err(|_| {
+            type_error(py, "params", format!("parameter paths must be str, got {}", key.repr().map(|r| r.to_string()).unwrap_or_default()))
+        })?;
+        apply_one(py, target, &path, &value)?;
+    }
+    target.validate().py_err(py)
+}
+
+/// Write one path (a number, an array or, for options, a str/bool).
+pub fn apply_one<P: Params>(py: Python<'_>, target: &mut P, path: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+    let is_option = target.options().iter().any(|(p, _, _)| p == path);
+    if is_option {
+        let text = if value.is_instance_of::<PyBool>() {
+            value.extract::<bool>()?.to_string()
+        } else if value.is_instance_of::<PyString>() {
+            value.extract::<String>()?
+        } else {
+            return Err(type_error(py, path, format!("{path}: expected a str or bool option, got {}", value.repr()?)));
+        };
+        target.set_option(path, &text).py_err(py)?;
+        return Ok(());
+    }
+    let r = target.resolve(path).py_err(py)?;
+    let (data, shape) = to_f64_array(value, path)?;
+    let dims = r.shape.dims();
+    let scalar = data.len() == 1 && shape.iter().product::<usize>() == 1;
+    if !(scalar || (r.len == r.shape.len() && shape == dims)) {
+        return Err(crate::errors::to_py(
+            py,
+            dynamics::Error::Shape {
+                path: path.into(),
+                expected: if r.len == 1 { "a scalar".into() } else { format!("shape {} or a scalar", r.shape.describe()) },
+                got: format!("shape {shape:?}"),
+            },
+        ));
+    }
+    target.apply(&r, &data).py_err(py)
+}
+
+/// Every parameter of `target` as `{path: float | ndarray | str}`.
+pub fn params_dict<'py, P: Params>(py: Python<'py>, target: &P, prefix: &str) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, shape, data) in target.param_list() {
+        d.set_item(format!("{prefix}{name}"), param_out(py, &data, &shape.dims())?)?;
+    }
+    for (name, value, _) in target.options() {
+        match value.as_str() {
+            "true" => d.set_item(format!("{prefix}{name}"), true)?,
+            "false" => d.set_item(format!("{prefix}{name}"), false)?,
+            _ => d.set_item(format!("{prefix}{name}"), value)?,
+        }
+    }
+    Ok(d)
+}
+
+/// A complete simulation set-up (robot, actuators, reference, disturbance,
+/// events, initial state, horizon). Immutable: `with_params` returns a copy.
+#[pyclass(module = "pidsmc._core", name = "Scenario", frozen, eq)]
+#[derive(Clone, PartialEq)]
+pub struct PyScenario {
+    pub inner: Scenario,
+}
+
+#[pymethods]
+impl PyScenario {
+    /// The paper's standard test (same as `paper_scenario()`).
+    #[new]
+    fn new() -> Self {
+        Self { inner: Scenario::paper() }
+    }
+
+    /// A copy with some parameters changed, e.g.
+    /// `sc.with_params({"robot.mass": [1.0, 0.8, 0.6], "robot.length[2]": 0.5})`.
+    /// A scalar is broadcast over an array parameter. Checked once, after
+    /// every value is written.
+    fn with_params(&self, py: Python<'_>, params: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let mut sc = self.inner.clone();
+        apply_mapping(py, &mut sc, params)?;
+        Ok(Self { inner: sc })
+    }
+
+    /// Every parameter path and its value.
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        params_dict(py, &self.inner, "")
+    }
+
+    /// The value of one path (`float` or `ndarray`).
+    fn get<'py>(&self, py: Python<'py>, path: &str) -> PyResult<Bound<'py, PyAny>> {
+        let r = self.inner.resolve(path).py_err(py)?;
+        let data = self.inner.get(path).py_err(py)?;
+        let dims = if r.len == 1 { vec![] } else { r.shape.dims() };
+        param_out(py, &data, &dims)
+    }
+
+    /// The robot and actuators with the nominal (pre-event) parameters.
+    #[getter]
+    fn robot(&self) -> PyRobot {
+        PyRobot { plant: self.inner.nominal_plant() }
+    }
+
+    /// Final time, s.
+    #[getter]
+    fn t_final(&self) -> f64 {
+        self.inner.t_final
+    }
+
+    /// The whole scenario as JSON.
+    fn to_json(&self) -> String {
+        serde_json::to_string(&self.inner).expect("scenario serialises")
+    }
+
+    /// A scenario from `to_json` output (validated).
+    #[staticmethod]
+    fn from_json(py: Python<'_>, text: &str) -> PyResult<Self> {
+        let sc: Scenario = serde_json::from_str(text).map_err(|e| {
+            crate::errors::to_py(
+                py,
+                dynamics::Error::InvalidOption { path: "json".into(), value: e.to_string(), allowed: "a scenario written by Scenario.to_json()".into() },
+            )
+        })?;
+        sc.validate().py_err(py)?;
+        Ok(Self { inner: sc })
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let from_json = py.get_type::<Self>().getattr("from_json")?;
+        PyTuple::new(py, [from_json, PyTuple::new(py, [self.to_json()])?.into_any()])
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Scenario(t_final={}, variant={:?}, mass={:?}, events={}, disturbance_terms={})",
+            self.inner.t_final,
+            self.inner.robot.variant.name(),
+            self.inner.robot.mass,
+            self.inner.n_events(),
+            self.inner.disturbance.terms()
+        )
+    }
+}
+
+/// The robot plus actuators of a scenario (nominal parameters). Every
+/// method takes one state of shape (3,) or a batch (n, 3).
+#[pyclass(module = "pidsmc._core", name = "Robot", frozen)]
+pub struct PyRobot {
+    plant: Plant,
+}
+
+fn map_mat<'py>(q: &Bound<'py, PyAny>, f: impl Fn(&V3) -> dynamics::M3) -> PyResult<Bound<'py, PyAny>> {
+    let (qs, single) = rows3(q, "q")?;
+    let out: Vec<_> = qs.iter().map(f).collect();
+    Ok(mat_out(q.py(), &out, single))
+}
+
+fn pair<'py>(a: &Bound<'py, PyAny>, an: &str, b: &Bound<'py, PyAny>, bn: &str) -> PyResult<(Vec<V3>, Vec<V3>, bool)> {
+    let (xa, sa) = rows3(a, an)?;
+    let (xb, sb) = rows3(b, bn)?;
+    if xa.len() != xb.len() || sa != sb {
+        return Err(crate::errors::to_py(
+            a.py(),
+            dynamics::Error::Shape { path: bn.into(), expected: format!("the shape of {an}"), got: format!("{} row(s)", xb.len()) },
+        ));
+    }
+    Ok((xa, xb, sa))
+}
+
+#[pymethods]
+impl PyRobot {
+    /// Inertia matrix `M(q)` of eqs 53-55, shape (3, 3) or (n, 3, 3).
+    fn mass_matrix<'py>(&self, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        map_mat(q, |q| self.plant.robot.mass_matrix(q))
+    }
+
+    /// Coriolis/centrifugal matrix `C(q, qd)` (eqs 56-58 or Christoffel).
+    fn coriolis<'py>(&self, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let (qs, qds, single) = pair(q, "q", qd, "qd")?;
+        let out: Vec<_> = qs.iter().zip(&qds).map(|(q, qd)| self.plant.robot.coriolis(q, qd)).collect();
+        Ok(mat_out(q.py(), &out, single))
+    }
+
+    /// Gravity torque `G(q)` (zero for the SCARA).
+    fn gravity<'py>(&self, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let (qs, single) = rows3(q, "q")?;
+        let out: Vec<_> = qs.iter().map(|q| self.plant.robot.gravity(q)).collect();
+        Ok(vec_out(q.py(), &out, single))
+    }
+
+    /// Friction torque `F(qd) = v qd + p sgn(qd)` (eq 52).
+    fn friction<'py>(&self, qd: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let (qds, single) = rows3(qd, "qd")?;
+        let out: Vec<_> = qds.iter().map(|qd| self.plant.robot.friction(qd)).collect();
+        Ok(vec_out(qd.py(), &out, single))
+    }
+
+    /// `M(q) + N^2 Jm`: the joint-side inertia including the rotors.
+    fn inertia<'py>(&self, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        map_mat(q, |q| self.plant.inertia(q))
+    }
+
+    /// `M_H = Kt^-1 (N^-1 M + N Jm)` (eq 5); not symmetric.
+    fn mass_matrix_h<'py>(&self, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        map_mat(q, |q| self.plant.mass_matrix_h(q))
+    }
+
+    /// `C_H = Kt^-1 N^-1 C` (eq 5).
+    fn coriolis_h<'py>(&self, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let (qs, qds, single) = pair(q, "q", qd, "qd")?;
+        let out: Vec<_> = qs.iter().zip(&qds).map(|(q, qd)| self.plant.coriolis_h(q, qd)).collect();
+        Ok(mat_out(q.py(), &out, single))
+    }
+
+    /// `G_H = Kt^-1 N^-1 G` (eq 5).
+    fn gravity_h<'py>(&self, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let (qs, single) = rows3(q, "q")?;
+        let out: Vec<_> = qs.iter().map(|q| self.plant.gravity_h(q)).collect();
+        Ok(vec_out(q.py(), &out, single))
+    }
+
+    /// `F_H = Kt^-1 (N^-1 F + N Dm qd)` (eq 5).
+    fn friction_h<'py>(&self, qd: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        let (qds, single) = rows3(qd, "qd")?;
+        let out: Vec<_> = qds.iter().map(|qd| self.plant.friction_h(qd)).collect();
+        Ok(vec_out(qd.py(), &out, single))
+    }
+
+    /// Joint acceleration from eq 5 for the voltage `u_f` and an optional
+    /// joint-torque disturbance `tau_d`.
+    #[pyo3(signature = (q, qd, u_f, tau_d=None))]
+    fn acceleration<'py>(
+        &self,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+        u_f: &Bound<'py, PyAny>,
+        tau_d: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (qs, qds, single) = pair(q, "q", qd, "qd")?;
+        let (_, us, _) = pair(q, "q", u_f, "u_f")?;
+        let ds = match tau_d {
+            Some(d) => pair(q, "q", d, "tau_d")?.1,
+            None => vec![V3::zeros(); qs.len()],
+        };
+        let out: Vec<_> = (0..qs.len()).map(|i| self.plant.acceleration(&qs[i], &qds[i], &us[i], &ds[i])).collect();
+        Ok(vec_out(q.py(), &out, single))
+    }
+
+    /// Robot and actuator parameters.
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let mut sc = Scenario::paper();
+        sc.robot = self.plant.robot;
+        sc.actuator = self.plant.actuator;
+        let all = params_dict(py, &sc, "")?;
+        let d = PyDict::new(py);
+        for (k, v) in all.iter() {
+            let k: String = k.extract()?;
+            if k.starts_with("robot.") || k.starts_with("actuator.") {
+                d.set_item(k, v)?;
+            }
+        }
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Robot(mass={:?}, length={:?}, variant={:?})", self.plant.robot.mass, self.plant.robot.length, self.plant.robot.variant.name())
+    }
+}

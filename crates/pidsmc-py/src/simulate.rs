@@ -1,0 +1,156 @@
+//! `simulate` and its result.
+
+use dynamics::closed_loop::{SimOptions, Status};
+use dynamics::{stability, ControllerSpec};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::controllers::extract_controller;
+use crate::errors::IntoPy;
+use crate::scenario::PyScenario;
+
+/// The outcome of one run: indices and, if recorded, the signals.
+#[pyclass(module = "pidsmc._core", name = "SimResult", frozen, get_all)]
+pub struct PySimResult {
+    /// Controller name.
+    controller: String,
+    /// `"ok"` or `"diverged"`.
+    status: String,
+    /// Time the run diverged, s (None if it finished).
+    diverged_at: Option<f64>,
+    /// Step size, s.
+    dt: f64,
+    /// RK4 steps taken.
+    steps: usize,
+    /// IAE per link (eq 62).
+    iae: Py<PyAny>,
+    /// ISV per link (eq 63), applied voltage.
+    isv: Py<PyAny>,
+    /// max |e| after the settling time, per link.
+    max_error: Py<PyAny>,
+    /// Total variation of the applied voltage per second, per link.
+    chattering: Py<PyAny>,
+    /// Recorded times (n,).
+    t: Py<PyAny>,
+    /// Recorded joint positions (n, 3).
+    q: Py<PyAny>,
+    /// Recorded joint velocities (n, 3).
+    qd: Py<PyAny>,
+    /// Recorded reference (n, 3).
+    q_des: Py<PyAny>,
+    /// Recorded tracking error (n, 3).
+    e: Py<PyAny>,
+    /// Recorded voltage reaching the motors (n, 3).
+    u: Py<PyAny>,
+    /// Recorded controller output before the filter (n, 3).
+    u_cmd: Py<PyAny>,
+}
+
+fn rows(py: Python<'_>, v: &[[f64; 3]]) -> Py<PyAny> {
+    let flat: Vec<f64> = v.iter().flatten().copied().collect();
+    Array2::from_shape_vec((v.len(), 3), flat).expect("n x 3").into_pyarray(py).into_any().unbind()
+}
+
+fn vec3(py: Python<'_>, v: &dynamics::V3) -> Py<PyAny> {
+    PyArray1::from_slice(py, v.as_slice()).into_any().unbind()
+}
+
+#[pymethods]
+impl PySimResult {
+    /// The indices as a flat dict (`iae_1`, ..., `chattering_3`, `status`).
+    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (name, arr) in [("iae", &self.iae), ("isv", &self.isv), ("max_error", &self.max_error), ("chattering", &self.chattering)] {
+            let v: Vec<f64> = arr.bind(py).extract()?;
+            for (i, x) in v.iter().enumerate() {
+                d.set_item(format!("{name}_{}", i + 1), x)?;
+            }
+        }
+        d.set_item("status", &self.status)?;
+        d.set_item("diverged_at", self.diverged_at)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let iae: Vec<f64> = self.iae.bind(py).extract()?;
+        let isv: Vec<f64> = self.isv.bind(py).extract()?;
+        Ok(format!(
+            "SimResult(controller={:?}, status={:?}, iae=[{:.4}, {:.4}, {:.4}], isv=[{:.4}, {:.4}, {:.4}], steps={})",
+            self.controller, self.status, iae[0], iae[1], iae[2], isv[0], isv[1], isv[2], self.steps
+        ))
+    }
+}
+
+/// Run the closed loop of a scenario under a controller with classic RK4.
+///
+/// Parameters
+/// ----------
+/// scenario : Scenario
+/// controller : str or PidSmc/Ctc/Smc/Iosmc
+///     A name (Table 1 gains) or a configured controller.
+/// dt : float
+///     RK4 step, s (default 1e-4). Refused beyond the stability bound.
+/// record_every : int
+///     Record the signals every this many steps (0: indices only).
+///
+/// Returns
+/// -------
+/// SimResult
+#[pyfunction]
+#[pyo3(signature = (scenario, controller, dt=1e-4, record_every=0))]
+pub fn simulate(py: Python<'_>, scenario: &PyScenario, controller: &Bound<'_, PyAny>, dt: f64, record_every: i64) -> PyResult<PySimResult> {
+    let spec = extract_controller(controller)?;
+    if record_every < 0 {
+        return Err(crate::errors::to_py(
+            py,
+            dynamics::Error::InvalidValue { path: "record_every".into(), value: record_every as f64, allowed: "an integer >= 0".into() },
+        ));
+    }
+    let sc = &scenario.inner;
+    let interrupt = || Python::attach(|py| py.check_signals().is_err());
+    let out = py
+        .detach(|| {
+            let mut opts = SimOptions::new(dt);
+            opts.record_every = record_every as usize;
+            opts.interrupt = Some(&interrupt);
+            dynamics::simulate(sc, &spec, &opts)
+        })
+        .py_err(py)?;
+    let (status, diverged_at) = match out.status {
+        Status::Ok => ("ok", None),
+        Status::Diverged { t } => ("diverged", Some(t)),
+    };
+    let rec = out.recording.unwrap_or_default();
+    let m = out.metrics;
+    Ok(PySimResult {
+        controller: spec.name().into(),
+        status: status.into(),
+        diverged_at,
+        dt,
+        steps: out.steps,
+        iae: vec3(py, &m.iae),
+        isv: vec3(py, &m.isv),
+        max_error: vec3(py, &m.max_error),
+        chattering: vec3(py, &m.chattering),
+        t: PyArray1::from_slice(py, &rec.t).into_any().unbind(),
+        q: rows(py, &rec.q),
+        qd: rows(py, &rec.qd),
+        q_des: rows(py, &rec.q_des),
+        e: rows(py, &rec.e),
+        u: rows(py, &rec.u),
+        u_cmd: rows(py, &rec.u_cmd),
+    })
+}
+
+/// The largest RK4 step that the stability bound accepts for this
+/// scenario and controller, s (NOTES 3).
+#[pyfunction]
+pub fn max_stable_dt(py: Python<'_>, scenario: &PyScenario, controller: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let spec: ControllerSpec = extract_controller(controller)?;
+    use dynamics::params::Params;
+    scenario.inner.validate().py_err(py)?;
+    spec.validate().py_err(py)?;
+    Ok(stability::step_bound(&scenario.inner, &spec).max_dt)
+}

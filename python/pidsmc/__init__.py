@@ -1,0 +1,63 @@
+"""pidsmc: robot manipulators under robust trajectory-tracking control.
+
+Simulates the 3-link SCARA of the PID-SMC paper (eqs 52-58) with DC-motor
+actuators (eqs 2-5) and a low-pass filtered control (eqs 12-13) under four
+controllers: the model-free PID-SMC (eqs 25-28), CTC, SMC and IOSMC
+(Table 1), integrated by a Rust RK4 core.
+
+>>> import pidsmc
+>>> sc = pidsmc.paper_scenario()
+>>> r = pidsmc.simulate(sc.with_params({"t_final": 0.5}), "pid_smc", dt=1e-4)
+>>> r.status
+'ok'
+"""
+
+from pidsmc._core import (
+    Ctc,
+    Iosmc,
+    PidSmc,
+    Robot,
+    Scenario,
+    SimResult,
+    Smc,
+    __version__,
+    max_stable_dt,
+    paper_scenario,
+    simulate,
+)
+from pidsmc.errors import (
+    OffGridError,
+    ParameterError,
+    ParameterTypeError,
+    PidsmcError,
+    ShapeError,
+    StepSizeError,
+    UnknownControllerError,
+    UnknownParameterError,
+)
+
+#: Names accepted by :func:`simulate` for the controllers of Table 1.
+CONTROLLERS = ("pid_smc", "ctc", "smc", "iosmc")
+
+__all__ = [
+    "CONTROLLERS",
+    "Ctc",
+    "Iosmc",
+    "OffGridError",
+    "ParameterError",
+    "ParameterTypeError",
+    "PidSmc",
+    "PidsmcError",
+    "Robot",
+    "Scenario",
+    "ShapeError",
+    "SimResult",
+    "Smc",
+    "StepSizeError",
+    "UnknownControllerError",
+    "UnknownParameterError",
+    "__version__",
+    "max_stable_dt",
+    "paper_scenario",
+    "simulate",
+]

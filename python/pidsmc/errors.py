@@ -1,0 +1,66 @@
+"""The exception tree of pidsmc.
+
+Every error the library raises derives from :class:`PidsmcError`. Errors
+caused by the input are also :class:`ValueError` (or :class:`TypeError` for
+a value of the wrong type), and carry the offending ``parameter`` path.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = [
+    "OffGridError",
+    "ParameterError",
+    "ParameterTypeError",
+    "PidsmcError",
+    "ShapeError",
+    "StepSizeError",
+    "UnknownControllerError",
+    "UnknownParameterError",
+]
+
+
+class PidsmcError(Exception):
+    """Base class of every pidsmc error.
+
+    Attributes
+    ----------
+    parameter : str or None
+        Dotted path of the parameter at fault (``"robot.mass[1]"``, ``"dt"``...).
+    """
+
+    def __init__(self, message: str, parameter: str | None = None, **details: Any) -> None:
+        super().__init__(message)
+        self.parameter = parameter
+        self.details = details
+        for key, value in details.items():
+            setattr(self, key, value)
+
+
+class ParameterError(PidsmcError, ValueError):
+    """A parameter value is outside its allowed range (``value``, ``allowed``)."""
+
+
+class UnknownParameterError(ParameterError):
+    """No parameter has this path."""
+
+
+class ShapeError(ParameterError):
+    """A value of the wrong shape or length."""
+
+
+class OffGridError(ParameterError):
+    """An event time is not a multiple of ``dt`` (``nearest`` is one that is)."""
+
+
+class StepSizeError(ParameterError):
+    """``dt`` is beyond the RK4 stability bound (``max_dt``, ``rate``)."""
+
+
+class UnknownControllerError(ParameterError):
+    """No controller has this name."""
+
+
+class ParameterTypeError(PidsmcError, TypeError):
+    """A value of the wrong type (a string where a number is needed, say)."""
