@@ -37,7 +37,7 @@ from pidsmc.errors import (
 )
 
 #: Names accepted by :func:`simulate` for the controllers of Table 1.
-CONTROLLERS = ("pid_smc", "ctc", "smc", "iosmc")
+CONTROLLERS = ("pid_smc", "iosmc", "smc", "ctc")
 
 __all__ = [
     "CONTROLLERS",

@@ -55,7 +55,12 @@ impl RkState for State {
 
 impl State {
     fn is_runaway(&self) -> bool {
-        let all_finite = self.q.iter().chain(self.qd.iter()).chain(self.u_f.iter()).all(|v| v.is_finite())
+        let all_finite = self
+            .q
+            .iter()
+            .chain(self.qd.iter())
+            .chain(self.u_f.iter())
+            .all(|v| v.is_finite())
             && self.xc.iter().all(|v| v.is_finite())
             && self.iae.iter().chain(self.isv.iter()).all(|v| v.is_finite());
         !all_finite || self.q.amax() > RUNAWAY_Q || self.qd.amax() > RUNAWAY_QD

@@ -70,13 +70,25 @@ mod tests {
             let h = 2.0 / n as f64;
             let mut x = Vector2::new(1.0, 0.0);
             for i in 0..n {
-                (x, _) = rk4_step(|_, y: &Vector2<f64>| (Vector2::new(y[1], -y[0]), ()), i as f64 * h, &x, h);
+                (x, _) = rk4_step(
+                    |_, y: &Vector2<f64>| (Vector2::new(y[1], -y[0]), ()),
+                    i as f64 * h,
+                    &x,
+                    h,
+                );
             }
             (x[0] - 2.0_f64.cos()).abs()
         };
-        let ratios: Vec<f64> = [10, 20, 40, 80].windows(2).map(|w| err(w[0]) / err(w[1])).collect();
+        let ratios: Vec<f64> = [10, 20, 40, 80]
+            .windows(2)
+            .map(|w| err(w[0]) / err(w[1]))
+            .collect();
         for r in &ratios {
-            assert!((r.log2() - 4.0).abs() < 0.1, "observed order {} ({ratios:?})", r.log2());
+            assert!(
+                (r.log2() - 4.0).abs() < 0.1,
+                "observed order {} ({ratios:?})",
+                r.log2()
+            );
         }
     }
 

@@ -181,8 +181,7 @@ pub struct ParamRef {
 fn split_index(path: &str) -> Result<(&str, Option<Vec<usize>>)> {
     let bad = || Error::UnknownParameter {
         path: path.to_string(),
-        known: "a path like `robot.mass` or `robot.mass[0]` or `disturbance.amplitude[1, 2]`"
-            .into(),
+        known: "a path like `robot.mass` or `robot.mass[0]` or `disturbance.amplitude[1, 2]`".into(),
     };
     let Some(open) = path.find('[') else {
         return Ok((path.trim(), None));

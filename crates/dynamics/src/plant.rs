@@ -62,12 +62,12 @@ impl Plant {
 
     /// `M_H = Kt^-1 (N^-1 M + N Jm)` (eq 5).
     pub fn mass_matrix_h(&self, q: &V3) -> M3 {
-        self.to_voltage_rows(self.inertia(q))
+        self.voltage_rows(self.inertia(q))
     }
 
     /// `C_H = Kt^-1 N^-1 C` (eq 5).
     pub fn coriolis_h(&self, q: &V3, qd: &V3) -> M3 {
-        self.to_voltage_rows(self.robot.coriolis(q, qd))
+        self.voltage_rows(self.robot.coriolis(q, qd))
     }
 
     /// `F_H = Kt^-1 (N^-1 F + N Dm qd)` (eq 5).
@@ -89,7 +89,7 @@ impl Plant {
         tau.component_div(&self.actuator.torque_per_volt())
     }
 
-    fn to_voltage_rows(&self, m: M3) -> M3 {
+    fn voltage_rows(&self, m: M3) -> M3 {
         let g = self.actuator.torque_per_volt();
         M3::from_fn(|i, j| m[(i, j)] / g[i])
     }
@@ -121,9 +121,8 @@ mod tests {
         let uf = V3::new(2.0, -1.0, 0.5);
         let qdd = p.acceleration(&q, &qd, &uf, &V3::zeros());
         // Eq 5 residual with the voltage-side matrices.
-        let r = p.mass_matrix_h(&q) * qdd + p.coriolis_h(&q, &qd) * qd + p.friction_h(&qd)
-            + p.gravity_h(&q)
-            - uf;
+        let r =
+            p.mass_matrix_h(&q) * qdd + p.coriolis_h(&q, &qd) * qd + p.friction_h(&qd) + p.gravity_h(&q) - uf;
         assert!(r.abs().max() < 1e-12, "{r}");
         // M_H is not symmetric (NOTES 2).
         let mh = p.mass_matrix_h(&q);

@@ -227,7 +227,11 @@ mod tests {
             let q = V3::new((0.3 * x).sin(), 1.7 * (0.7 * x).cos(), 0.2 * x);
             let qd = V3::new((1.1 * x).cos() * 2.0, (0.4 * x).sin() * 3.0, 0.5);
             let n = dm_dt(&consistent, &q, &qd) - 2.0 * consistent.coriolis(&q, &qd);
-            assert!((n + n.transpose()).abs().max() < 1e-8, "N + N^T = {}", n + n.transpose());
+            assert!(
+                (n + n.transpose()).abs().max() < 1e-8,
+                "N + N^T = {}",
+                n + n.transpose()
+            );
             let np = dm_dt(&printed, &q, &qd) - 2.0 * printed.coriolis(&q, &qd);
             worst_printed = worst_printed.max((np + np.transpose()).abs().max());
         }
@@ -237,7 +241,10 @@ mod tests {
     #[test]
     fn mass_matrix_positive_definite_and_symmetric() {
         for variant in [ModelVariant::Consistent, ModelVariant::AsPrinted] {
-            let r = Scara { variant, ..Scara::default() };
+            let r = Scara {
+                variant,
+                ..Scara::default()
+            };
             for k in 0..64 {
                 let q = V3::new(0.0, k as f64 * 0.1, 0.0);
                 let m = r.mass_matrix(&q);

@@ -175,7 +175,11 @@ impl Params for Scenario {
         let r = &mut self.robot;
         f("robot.mass", shape3(3), &mut r.mass);
         f("robot.length", shape3(3), &mut r.length);
-        f("robot.d33_coeff", Shape::Scalar, std::slice::from_mut(&mut r.d33_coeff));
+        f(
+            "robot.d33_coeff",
+            Shape::Scalar,
+            std::slice::from_mut(&mut r.d33_coeff),
+        );
         f("robot.viscous", shape3(3), &mut r.viscous);
         f("robot.coulomb", shape3(3), &mut r.coulomb);
         let a = &mut self.actuator;
@@ -191,7 +195,11 @@ impl Params for Scenario {
         f("trajectory.phase", Shape::Matrix(3, k), &mut tr.phase);
         let d = &mut self.disturbance;
         let k = d.t_on.len();
-        f("disturbance.scale", Shape::Scalar, std::slice::from_mut(&mut d.scale));
+        f(
+            "disturbance.scale",
+            Shape::Scalar,
+            std::slice::from_mut(&mut d.scale),
+        );
         f("disturbance.t_on", Shape::Vector(k), &mut d.t_on);
         f("disturbance.amplitude", Shape::Matrix(k, 3), &mut d.amplitude);
         f("disturbance.omega", Shape::Vector(k), &mut d.omega);
@@ -205,7 +213,11 @@ impl Params for Scenario {
         f("initial.q", shape3(3), &mut self.initial.q);
         f("initial.qd", shape3(3), &mut self.initial.qd);
         f("t_final", Shape::Scalar, std::slice::from_mut(&mut self.t_final));
-        f("metrics.settle_time", Shape::Scalar, std::slice::from_mut(&mut self.settle_time));
+        f(
+            "metrics.settle_time",
+            Shape::Scalar,
+            std::slice::from_mut(&mut self.settle_time),
+        );
     }
 
     fn options(&self) -> Vec<(String, String, &'static [&'static str])> {
@@ -235,7 +247,11 @@ impl Params for Scenario {
         self.disturbance.validate("disturbance")?;
         let e = &self.events;
         let n = e.time.len();
-        for (name, v) in [("mass_delta", &e.mass_delta), ("viscous", &e.viscous), ("coulomb", &e.coulomb)] {
+        for (name, v) in [
+            ("mass_delta", &e.mass_delta),
+            ("viscous", &e.viscous),
+            ("coulomb", &e.coulomb),
+        ] {
             if v.len() != 3 * n {
                 return Err(Error::Shape {
                     path: format!("events.{name}"),
@@ -284,8 +300,14 @@ mod tests {
         assert_eq!(sc.disturbance.amplitude[5], 9.0);
         sc.set("robot.length", &[0.5]).unwrap();
         assert_eq!(sc.robot.length, [0.5; 3]);
-        assert!(matches!(sc.set("robot.mas", &[1.0]), Err(Error::UnknownParameter { .. })));
-        assert!(matches!(sc.set("robot.mass", &[1.0, 2.0]), Err(Error::Shape { .. })));
+        assert!(matches!(
+            sc.set("robot.mas", &[1.0]),
+            Err(Error::UnknownParameter { .. })
+        ));
+        assert!(matches!(
+            sc.set("robot.mass", &[1.0, 2.0]),
+            Err(Error::Shape { .. })
+        ));
         let err = sc.set("robot.mass[1]", &[-1.0]).unwrap_err();
         assert_eq!(err.path(), Some("robot.mass[1]"));
         assert_eq!(sc.get("robot.mass[1]").unwrap(), vec![-1.0]);

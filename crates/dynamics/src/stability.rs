@@ -64,10 +64,7 @@ impl StepBound {
 
 /// The Jacobian of the linearised closed loop (see the module docs).
 pub fn jacobian(plant: &Plant, gains: &LinearGains, gamma: Option<V3>, q: &V3) -> M9 {
-    let minv = plant
-        .inertia(q)
-        .try_inverse()
-        .unwrap_or(M3::repeat(f64::NAN));
+    let minv = plant.inertia(q).try_inverse().unwrap_or(M3::repeat(f64::NAN));
     let b = M3::from_diagonal(&(V3::from(plant.robot.viscous) + plant.actuator.reflected_damping()));
     let g = M3::from_diagonal(&plant.actuator.torque_per_volt());
     let mut a = M9::zeros();
@@ -96,7 +93,8 @@ pub fn jacobian(plant: &Plant, gains: &LinearGains, gamma: Option<V3>, q: &V3) -
 /// (infinite for a non-decaying one, which no step size makes stable).
 pub fn max_step_for(lambda: Complex<f64>) -> f64 {
     let r = lambda.norm();
-    if !(lambda.re < -1e-9 * r) || r == 0.0 {
+    // NaN, growing or undamped modes: no step makes them decay.
+    if lambda.re.is_nan() || lambda.re >= -1e-9 * r || r == 0.0 {
         return f64::INFINITY;
     }
     // |h lambda| <= 3 covers the whole stability region; scan then bisect.
@@ -159,12 +157,10 @@ pub fn step_bound(sc: &Scenario, controller: &ControllerSpec) -> StepBound {
         filtered: gamma.is_some(),
     };
     let samples = 16;
-    let points = std::iter::once((f64::NAN, V3::from(sc.initial.q))).chain(
-        (0..=samples).map(|i| {
-            let t = sc.t_final * i as f64 / samples as f64;
-            (t, sc.trajectory.sample(t).q)
-        }),
-    );
+    let points = std::iter::once((f64::NAN, V3::from(sc.initial.q))).chain((0..=samples).map(|i| {
+        let t = sc.t_final * i as f64 / samples as f64;
+        (t, sc.trajectory.sample(t).q)
+    }));
     let phases = sc.plant_phases();
     for (t, q) in points {
         let gains = law.linear_gains(&nominal, &q);

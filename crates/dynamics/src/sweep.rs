@@ -33,17 +33,29 @@ impl Overrides {
                 got: columns.len().to_string(),
             });
         }
-        let refs = paths.iter().map(|p| base.resolve(p)).collect::<Result<Vec<_>>>()?;
+        let refs = paths
+            .iter()
+            .map(|p| base.resolve(p))
+            .collect::<Result<Vec<_>>>()?;
         for (r, c) in refs.iter().zip(&columns) {
             if c.len() != n_samples * r.len {
                 return Err(Error::Shape {
                     path: r.path.clone(),
-                    expected: format!("{} value(s) ({} samples x {})", n_samples * r.len, n_samples, r.len),
+                    expected: format!(
+                        "{} value(s) ({} samples x {})",
+                        n_samples * r.len,
+                        n_samples,
+                        r.len
+                    ),
                     got: c.len().to_string(),
                 });
             }
         }
-        Ok(Self { refs, columns, n_samples })
+        Ok(Self {
+            refs,
+            columns,
+            n_samples,
+        })
     }
 
     /// Number of samples.

@@ -54,7 +54,11 @@ impl Trajectory {
     /// Check shapes agree and every value is finite.
     pub fn validate(&self, prefix: &str) -> Result<()> {
         let n = self.amplitude.len();
-        for (name, v) in [("amplitude", &self.amplitude), ("omega", &self.omega), ("phase", &self.phase)] {
+        for (name, v) in [
+            ("amplitude", &self.amplitude),
+            ("omega", &self.omega),
+            ("phase", &self.phase),
+        ] {
             if v.len() % 3 != 0 || v.len() != n {
                 return Err(Error::Shape {
                     path: format!("{prefix}.{name}"),

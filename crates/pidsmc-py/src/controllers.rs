@@ -11,7 +11,11 @@ use pyo3::types::{PyDict, PyTuple};
 use crate::errors::{type_error, IntoPy};
 use crate::scenario::{apply_mapping, apply_one, params_dict};
 
-fn build(py: Python<'_>, mut spec: ControllerSpec, kwargs: &[(&str, Option<&Bound<'_, PyAny>>)]) -> PyResult<ControllerSpec> {
+fn build(
+    py: Python<'_>,
+    mut spec: ControllerSpec,
+    kwargs: &[(&str, Option<&Bound<'_, PyAny>>)],
+) -> PyResult<ControllerSpec> {
     for (name, value) in kwargs {
         if let Some(v) = value {
             apply_one(py, &mut spec, name, v)?;
@@ -66,7 +70,11 @@ pub fn _controller_from_json(py: Python<'_>, text: &str) -> PyResult<Py<PyAny>> 
     let spec: ControllerSpec = serde_json::from_str(text).map_err(|e| {
         crate::errors::to_py(
             py,
-            dynamics::Error::InvalidOption { path: "json".into(), value: e.to_string(), allowed: "a controller written by to_json()".into() },
+            dynamics::Error::InvalidOption {
+                path: "json".into(),
+                value: e.to_string(),
+                allowed: "a controller written by to_json()".into(),
+            },
         )
     })?;
     spec.validate().py_err(py)?;
@@ -159,7 +167,16 @@ common_methods!(
         let spec = build(
             py,
             ControllerSpec::PidSmc(PidSmc::default()),
-            &[("kp", kp), ("kd1", kd1), ("kd2", kd2), ("k", k), ("ki", ki), ("a1", a1), ("a2", a2), ("gamma", gamma)],
+            &[
+                ("kp", kp),
+                ("kd1", kd1),
+                ("kd2", kd2),
+                ("k", k),
+                ("ki", ki),
+                ("a1", a1),
+                ("a2", a2),
+                ("gamma", gamma),
+            ],
         )?;
         Ok(Self { inner: spec })
     }
@@ -189,7 +206,13 @@ common_methods!(
         let spec = build(
             py,
             ControllerSpec::Ctc(Ctc::default()),
-            &[("kp", kp), ("kv", kv), ("friction_compensation", friction_compensation), ("lpf", lpf), ("gamma", gamma)],
+            &[
+                ("kp", kp),
+                ("kv", kv),
+                ("friction_compensation", friction_compensation),
+                ("lpf", lpf),
+                ("gamma", gamma),
+            ],
         )?;
         Ok(Self { inner: spec })
     }
@@ -251,7 +274,14 @@ common_methods!(
         let spec = build(
             py,
             ControllerSpec::Iosmc(Iosmc::default()),
-            &[("k", k), ("phi", phi), ("c", c), ("adaptation_gain", adaptation_gain), ("lpf", lpf), ("gamma", gamma)],
+            &[
+                ("k", k),
+                ("phi", phi),
+                ("c", c),
+                ("adaptation_gain", adaptation_gain),
+                ("lpf", lpf),
+                ("gamma", gamma),
+            ],
         )?;
         Ok(Self { inner: spec })
     }

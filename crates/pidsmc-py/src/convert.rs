@@ -14,7 +14,10 @@ pub fn to_f64_array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, V
         return Err(type_error(
             py,
             name,
-            format!("{name}: expected a number or an array of numbers, got {}", describe(obj)),
+            format!(
+                "{name}: expected a number or an array of numbers, got {}",
+                describe(obj)
+            ),
         ));
     }
     let np = py.import("numpy")?;
@@ -24,11 +27,18 @@ pub fn to_f64_array(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<f64>, V
         type_error(
             py,
             name,
-            format!("{name}: expected a number or an array of numbers, got {}", describe(obj)),
+            format!(
+                "{name}: expected a number or an array of numbers, got {}",
+                describe(obj)
+            ),
         )
     })?;
     let arr = arr.cast_into::<PyArrayDyn<f64>>().map_err(|_| {
-        type_error(py, name, format!("{name}: could not convert {} to float64", describe(obj)))
+        type_error(
+            py,
+            name,
+            format!("{name}: could not convert {} to float64", describe(obj)),
+        )
     })?;
     let ro = arr.readonly();
     let shape = ro.shape().to_vec();
@@ -83,7 +93,9 @@ fn shape_error(py: Python<'_>, name: &str, shape: &[usize]) -> PyErr {
 /// Rows of 3-vectors back to numpy: `(3,)` or `(n, 3)`.
 pub fn vec_out<'py>(py: Python<'py>, rows: &[V3], single: bool) -> Bound<'py, PyAny> {
     if single {
-        Array1::from_iter(rows[0].iter().copied()).into_pyarray(py).into_any()
+        Array1::from_iter(rows[0].iter().copied())
+            .into_pyarray(py)
+            .into_any()
     } else {
         let flat: Vec<f64> = rows.iter().flat_map(|r| r.iter().copied()).collect();
         Array2::from_shape_vec((rows.len(), 3), flat)
@@ -101,7 +113,10 @@ pub fn mat_out<'py>(py: Python<'py>, mats: &[M3], single: bool) -> Bound<'py, Py
         .flat_map(|m| (0..3).flat_map(move |i| (0..3).map(move |j| m[(i, j)])))
         .collect();
     if single {
-        Array2::from_shape_vec((3, 3), flat).expect("3 x 3").into_pyarray(py).into_any()
+        Array2::from_shape_vec((3, 3), flat)
+            .expect("3 x 3")
+            .into_pyarray(py)
+            .into_any()
     } else {
         Array3::from_shape_vec((mats.len(), 3, 3), flat)
             .expect("n x 3 x 3")

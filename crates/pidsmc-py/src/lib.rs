@@ -12,7 +12,9 @@ use pyo3::prelude::*;
 /// The paper's standard test with the NOTES defaults.
 #[pyfunction]
 fn paper_scenario() -> scenario::PyScenario {
-    scenario::PyScenario { inner: dynamics::Scenario::paper() }
+    scenario::PyScenario {
+        inner: dynamics::Scenario::paper(),
+    }
 }
 
 /// The extension module `pidsmc._core`.

@@ -15,7 +15,14 @@ use crate::errors::{type_error, IntoPy};
 pub fn apply_mapping<P: Params>(py: Python<'_>, target: &mut P, values: &Bound<'_, PyDict>) -> PyResult<()> {
     for (key, value) in values.iter() {
         let path: String = key.extract().map_err(|_| {
-            type_error(py, "params", format!("parameter paths must be str, got {}", key.repr().map(|r| r.to_string()).unwrap_or_default()))
+            type_error(
+                py,
+                "params",
+                format!(
+                    "parameter paths must be str, got {}",
+                    key.repr().map(|r| r.to_string()).unwrap_or_default()
+                ),
+            )
         })?;
         apply_one(py, target, &path, &value)?;
     }
@@ -23,7 +30,12 @@ pub fn apply_mapping<P: Params>(py: Python<'_>, target: &mut P, values: &Bound<'
 }
 
 /// Write one path (a number, an array or, for options, a str/bool).
-pub fn apply_one<P: Params>(py: Python<'_>, target: &mut P, path: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+pub fn apply_one<P: Params>(
+    py: Python<'_>,
+    target: &mut P,
+    path: &str,
+    value: &Bound<'_, PyAny>,
+) -> PyResult<()> {
     let is_option = target.options().iter().any(|(p, _, _)| p == path);
     if is_option {
         let text = if value.is_instance_of::<PyBool>() {
@@ -31,7 +43,11 @@ pub fn apply_one<P: Params>(py: Python<'_>, target: &mut P, path: &str, value: &
         } else if value.is_instance_of::<PyString>() {
             value.extract::<String>()?
         } else {
-            return Err(type_error(py, path, format!("{path}: expected a str or bool option, got {}", value.repr()?)));
+            return Err(type_error(
+                py,
+                path,
+                format!("{path}: expected a str or bool option, got {}", value.repr()?),
+            ));
         };
         target.set_option(path, &text).py_err(py)?;
         return Ok(());
@@ -45,7 +61,11 @@ pub fn apply_one<P: Params>(py: Python<'_>, target: &mut P, path: &str, value: &
             py,
             dynamics::Error::Shape {
                 path: path.into(),
-                expected: if r.len == 1 { "a scalar".into() } else { format!("shape {} or a scalar", r.shape.describe()) },
+                expected: if r.len == 1 {
+                    "a scalar".into()
+                } else {
+                    format!("shape {} or a scalar", r.shape.describe())
+                },
                 got: format!("shape {shape:?}"),
             },
         ));
@@ -54,7 +74,11 @@ pub fn apply_one<P: Params>(py: Python<'_>, target: &mut P, path: &str, value: &
 }
 
 /// Every parameter of `target` as `{path: float | ndarray | str}`.
-pub fn params_dict<'py, P: Params>(py: Python<'py>, target: &P, prefix: &str) -> PyResult<Bound<'py, PyDict>> {
+pub fn params_dict<'py, P: Params>(
+    py: Python<'py>,
+    target: &P,
+    prefix: &str,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, shape, data) in target.param_list() {
         d.set_item(format!("{prefix}{name}"), param_out(py, &data, &shape.dims())?)?;
@@ -82,7 +106,9 @@ impl PyScenario {
     /// The paper's standard test (same as `paper_scenario()`).
     #[new]
     fn new() -> Self {
-        Self { inner: Scenario::paper() }
+        Self {
+            inner: Scenario::paper(),
+        }
     }
 
     /// A copy with some parameters changed, e.g.
@@ -111,7 +137,9 @@ impl PyScenario {
     /// The robot and actuators with the nominal (pre-event) parameters.
     #[getter]
     fn robot(&self) -> PyRobot {
-        PyRobot { plant: self.inner.nominal_plant() }
+        PyRobot {
+            plant: self.inner.nominal_plant(),
+        }
     }
 
     /// Final time, s.
@@ -131,7 +159,11 @@ impl PyScenario {
         let sc: Scenario = serde_json::from_str(text).map_err(|e| {
             crate::errors::to_py(
                 py,
-                dynamics::Error::InvalidOption { path: "json".into(), value: e.to_string(), allowed: "a scenario written by Scenario.to_json()".into() },
+                dynamics::Error::InvalidOption {
+                    path: "json".into(),
+                    value: e.to_string(),
+                    allowed: "a scenario written by Scenario.to_json()".into(),
+                },
             )
         })?;
         sc.validate().py_err(py)?;
@@ -168,13 +200,22 @@ fn map_mat<'py>(q: &Bound<'py, PyAny>, f: impl Fn(&V3) -> dynamics::M3) -> PyRes
     Ok(mat_out(q.py(), &out, single))
 }
 
-fn pair<'py>(a: &Bound<'py, PyAny>, an: &str, b: &Bound<'py, PyAny>, bn: &str) -> PyResult<(Vec<V3>, Vec<V3>, bool)> {
+fn pair<'py>(
+    a: &Bound<'py, PyAny>,
+    an: &str,
+    b: &Bound<'py, PyAny>,
+    bn: &str,
+) -> PyResult<(Vec<V3>, Vec<V3>, bool)> {
     let (xa, sa) = rows3(a, an)?;
     let (xb, sb) = rows3(b, bn)?;
     if xa.len() != xb.len() || sa != sb {
         return Err(crate::errors::to_py(
             a.py(),
-            dynamics::Error::Shape { path: bn.into(), expected: format!("the shape of {an}"), got: format!("{} row(s)", xb.len()) },
+            dynamics::Error::Shape {
+                path: bn.into(),
+                expected: format!("the shape of {an}"),
+                got: format!("{} row(s)", xb.len()),
+            },
         ));
     }
     Ok((xa, xb, sa))
@@ -190,7 +231,11 @@ impl PyRobot {
     /// Coriolis/centrifugal matrix `C(q, qd)` (eqs 56-58 or Christoffel).
     fn coriolis<'py>(&self, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let (qs, qds, single) = pair(q, "q", qd, "qd")?;
-        let out: Vec<_> = qs.iter().zip(&qds).map(|(q, qd)| self.plant.robot.coriolis(q, qd)).collect();
+        let out: Vec<_> = qs
+            .iter()
+            .zip(&qds)
+            .map(|(q, qd)| self.plant.robot.coriolis(q, qd))
+            .collect();
         Ok(mat_out(q.py(), &out, single))
     }
 
@@ -221,7 +266,11 @@ impl PyRobot {
     /// `C_H = Kt^-1 N^-1 C` (eq 5).
     fn coriolis_h<'py>(&self, q: &Bound<'py, PyAny>, qd: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let (qs, qds, single) = pair(q, "q", qd, "qd")?;
-        let out: Vec<_> = qs.iter().zip(&qds).map(|(q, qd)| self.plant.coriolis_h(q, qd)).collect();
+        let out: Vec<_> = qs
+            .iter()
+            .zip(&qds)
+            .map(|(q, qd)| self.plant.coriolis_h(q, qd))
+            .collect();
         Ok(mat_out(q.py(), &out, single))
     }
 
@@ -255,7 +304,9 @@ impl PyRobot {
             Some(d) => pair(q, "q", d, "tau_d")?.1,
             None => vec![V3::zeros(); qs.len()],
         };
-        let out: Vec<_> = (0..qs.len()).map(|i| self.plant.acceleration(&qs[i], &qds[i], &us[i], &ds[i])).collect();
+        let out: Vec<_> = (0..qs.len())
+            .map(|i| self.plant.acceleration(&qs[i], &qds[i], &us[i], &ds[i]))
+            .collect();
         Ok(vec_out(q.py(), &out, single))
     }
 
@@ -276,6 +327,11 @@ impl PyRobot {
     }
 
     fn __repr__(&self) -> String {
-        format!("Robot(mass={:?}, length={:?}, variant={:?})", self.plant.robot.mass, self.plant.robot.length, self.plant.robot.variant.name())
+        format!(
+            "Robot(mass={:?}, length={:?}, variant={:?})",
+            self.plant.robot.mass,
+            self.plant.robot.length,
+            self.plant.robot.variant.name()
+        )
     }
 }

@@ -50,7 +50,11 @@ pub struct PySimResult {
 
 fn rows(py: Python<'_>, v: &[[f64; 3]]) -> Py<PyAny> {
     let flat: Vec<f64> = v.iter().flatten().copied().collect();
-    Array2::from_shape_vec((v.len(), 3), flat).expect("n x 3").into_pyarray(py).into_any().unbind()
+    Array2::from_shape_vec((v.len(), 3), flat)
+        .expect("n x 3")
+        .into_pyarray(py)
+        .into_any()
+        .unbind()
 }
 
 fn vec3(py: Python<'_>, v: &dynamics::V3) -> Py<PyAny> {
@@ -62,7 +66,12 @@ impl PySimResult {
     /// The indices as a flat dict (`iae_1`, ..., `chattering_3`, `status`).
     fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        for (name, arr) in [("iae", &self.iae), ("isv", &self.isv), ("max_error", &self.max_error), ("chattering", &self.chattering)] {
+        for (name, arr) in [
+            ("iae", &self.iae),
+            ("isv", &self.isv),
+            ("max_error", &self.max_error),
+            ("chattering", &self.chattering),
+        ] {
             let v: Vec<f64> = arr.bind(py).extract()?;
             for (i, x) in v.iter().enumerate() {
                 d.set_item(format!("{name}_{}", i + 1), x)?;
@@ -100,12 +109,22 @@ impl PySimResult {
 /// SimResult
 #[pyfunction]
 #[pyo3(signature = (scenario, controller, dt=1e-4, record_every=0))]
-pub fn simulate(py: Python<'_>, scenario: &PyScenario, controller: &Bound<'_, PyAny>, dt: f64, record_every: i64) -> PyResult<PySimResult> {
+pub fn simulate(
+    py: Python<'_>,
+    scenario: &PyScenario,
+    controller: &Bound<'_, PyAny>,
+    dt: f64,
+    record_every: i64,
+) -> PyResult<PySimResult> {
     let spec = extract_controller(controller)?;
     if record_every < 0 {
         return Err(crate::errors::to_py(
             py,
-            dynamics::Error::InvalidValue { path: "record_every".into(), value: record_every as f64, allowed: "an integer >= 0".into() },
+            dynamics::Error::InvalidValue {
+                path: "record_every".into(),
+                value: record_every as f64,
+                allowed: "an integer >= 0".into(),
+            },
         ));
     }
     let sc = &scenario.inner;

@@ -90,7 +90,11 @@ impl Params for Ctc {
     }
     fn options(&self) -> Vec<(String, String, &'static [&'static str])> {
         vec![
-            ("friction_compensation".into(), self.friction_compensation.to_string(), &["true", "false"]),
+            (
+                "friction_compensation".into(),
+                self.friction_compensation.to_string(),
+                &["true", "false"],
+            ),
             ("lpf".into(), self.filter.lpf.to_string(), &["true", "false"]),
         ]
     }

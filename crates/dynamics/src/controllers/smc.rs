@@ -90,7 +90,13 @@ pub(super) fn smc_voltage(
 
 /// Linear part of the SMC-type law: `kv = M_H0 c + (1 + k/phi) - F_H0'`,
 /// `kp = c (1 + k/phi)`.
-pub(super) fn smc_linear_gains(nominal: &Plant, q: &V3, k: &[f64; 3], phi: &[f64; 3], c: &[f64; 3]) -> LinearGains {
+pub(super) fn smc_linear_gains(
+    nominal: &Plant,
+    q: &V3,
+    k: &[f64; 3],
+    phi: &[f64; 3],
+    c: &[f64; 3],
+) -> LinearGains {
     let slope = V3::from_fn(|i, _| 1.0 + k[i] / phi[i]);
     let kv = nominal.mass_matrix_h(q) * diag(c) + M3::from_diagonal(&slope) - viscous_volts(nominal);
     LinearGains {
@@ -128,7 +134,12 @@ pub(super) fn visit_smc(
     f("gamma", Shape::Vector(3), &mut filter.gamma);
 }
 
-pub(super) fn validate_smc(k: &[f64; 3], phi: &[f64; 3], c: &[f64; 3], filter: &OptionalFilter) -> Result<()> {
+pub(super) fn validate_smc(
+    k: &[f64; 3],
+    phi: &[f64; 3],
+    c: &[f64; 3],
+    filter: &OptionalFilter,
+) -> Result<()> {
     Range::NonNegative.check_all("k", k)?;
     Range::Positive.check_all("phi", phi)?;
     Range::Positive.check_all("c", c)?;

@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Every check of the project, from a fresh clone: installs what it needs
+# (into ./.venv unless a virtual environment is active), then runs
+# rustfmt, clippy, cargo test, ruff, mypy, stubtest, pytest, and installs
+# the built wheel into a fresh venv with no Rust toolchain on PATH.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n==> %s\n' "$*"; }
+
+if [ -z "${VIRTUAL_ENV:-}" ]; then
+  step "virtual environment ./.venv"
+  "${PYTHON:-python3}" -m venv .venv
+  # shellcheck disable=SC1091
+  . .venv/bin/activate
+fi
+python -m pip install -q -U pip
+python -m pip install -q "maturin>=1.9.4,<2"
+
+step "cargo fmt --check"
+cargo fmt --all -- --check
+step "cargo clippy -D warnings"
+cargo clippy --workspace --all-targets --release -- -D warnings
+step "cargo test"
+cargo test --workspace --release
+
+step "build the abi3 wheel and install it with the test tools"
+rm -rf dist
+maturin build --release -q -o dist
+wheel=$(ls dist/pidsmc-*.whl)
+python -m pip install -q --force-reinstall --no-deps "$wheel"
+python -m pip install -q "${wheel}[dev]"
+
+step "ruff"
+ruff format --check python tests benches
+ruff check python tests benches
+step "mypy"
+mypy
+step "stubtest"
+python -m mypy.stubtest pidsmc._core
+step "pytest"
+pytest -q
+
+step "the wheel in a fresh venv, no Rust toolchain on PATH"
+fresh=$(mktemp -d)
+python -m venv "$fresh/venv"
+"$fresh/venv/bin/python" -m pip install -q "$wheel"
+(
+  cd "$fresh"
+  env -i HOME="$fresh" PATH="$fresh/venv/bin:/usr/bin:/bin" python - <<'PY'
+import shutil
+import pidsmc
+assert shutil.which("cargo") is None and shutil.which("rustc") is None, "toolchain visible"
+r = pidsmc.simulate(pidsmc.paper_scenario().with_params({"t_final": 0.5}), "pid_smc", dt=1e-4)
+assert r.status == "ok", r
+print("fresh venv:", pidsmc.__version__, r)
+PY
+)
+rm -rf "$fresh"
+step "all checks passed"
