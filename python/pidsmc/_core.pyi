@@ -18,6 +18,7 @@ __all__ = [
     "_controller_from_json",
     "max_stable_dt",
     "paper_scenario",
+    "run_batch",
     "simulate",
 ]
 
@@ -199,4 +200,13 @@ def simulate(
     record_every: int = 0,
 ) -> SimResult: ...
 def max_stable_dt(scenario: Scenario, controller: str | _Controller) -> float: ...
+def run_batch(
+    scenario: Scenario,
+    controller: str | _Controller,
+    paths: list[str],
+    columns: list[_ArrayLike],
+    dt: float = 1e-4,
+    n_threads: int | None = None,
+    validate: bool = True,
+) -> dict[str, Any]: ...
 def _controller_from_json(text: str) -> _Controller: ...

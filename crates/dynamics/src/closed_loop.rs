@@ -249,10 +249,35 @@ pub fn simulate(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions) -
     sc.validate()?;
     controller.validate()?;
     let n_steps = sc.check_grid(opts.dt)?;
+    if opts.record_every > 0 {
+        check_recording_size(n_steps, opts.record_every)?;
+    }
     if opts.check_stability {
         stability::check_step(sc, controller, opts.dt)?;
     }
     run(sc, controller, opts, n_steps)
+}
+
+/// Largest recording accepted, bytes: beyond it `record_every` is refused
+/// rather than the machine running out of memory.
+pub const MAX_RECORDING_BYTES: usize = 4 << 30;
+
+fn check_recording_size(n_steps: usize, k: usize) -> Result<()> {
+    let row = std::mem::size_of::<f64>() * (1 + 6 * 3);
+    let rows = n_steps / k + 1;
+    if rows.saturating_mul(row) > MAX_RECORDING_BYTES {
+        let min_k = (n_steps * row).div_ceil(MAX_RECORDING_BYTES).max(1);
+        return Err(Error::InvalidValue {
+            path: "record_every".into(),
+            value: k as f64,
+            allowed: format!(
+                ">= {min_k} for this run: {rows} recorded rows would need {:.1} GiB (limit {} GiB)",
+                (rows * row) as f64 / (1u64 << 30) as f64,
+                MAX_RECORDING_BYTES >> 30
+            ),
+        });
+    }
+    Ok(())
 }
 
 fn run(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions, n_steps: usize) -> Result<SimOutput> {

@@ -74,6 +74,43 @@ impl Overrides {
     }
 }
 
+/// The first invalid sample of a batch (lowest index, so the report does
+/// not depend on the thread count).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampleError {
+    /// Index of the sample in the batch.
+    pub sample: usize,
+    /// What is wrong with it.
+    pub error: Error,
+}
+
+/// Check every sample before any work starts: values in range, event times
+/// on the step grid, and `dt` inside each sample's stability bound.
+pub fn validate_batch(
+    base: &Scenario,
+    controller: &ControllerSpec,
+    overrides: &Overrides,
+    dt: f64,
+) -> std::result::Result<(), SampleError> {
+    controller
+        .validate()
+        .map_err(|error| SampleError { sample: 0, error })?;
+    let bad = (0..overrides.n_samples())
+        .into_par_iter()
+        .filter_map(|i| {
+            let check = overrides.scenario(base, i).and_then(|sc| {
+                sc.check_grid(dt)?;
+                crate::stability::check_step(&sc, controller, dt).map(|_| ())
+            });
+            check.err().map(|error| SampleError { sample: i, error })
+        })
+        .min_by_key(|e| e.sample);
+    match bad {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
 /// One result row.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
@@ -85,11 +122,15 @@ pub struct Row {
 
 /// Run every sample of `overrides` under `controller`, in parallel on the
 /// current rayon pool. Metrics only: O(1) memory per sample beyond its row.
+/// Each sample is checked again (cheaply) and an invalid one is reported in
+/// its row; with `check_stability` the step bound is checked per sample
+/// (pass false after [`validate_batch`]).
 pub fn run_batch(
     base: &Scenario,
     controller: &ControllerSpec,
     overrides: &Overrides,
     dt: f64,
+    check_stability: bool,
     interrupt: Option<&(dyn Fn() -> bool + Sync)>,
 ) -> Vec<Row> {
     (0..overrides.n_samples())
@@ -98,6 +139,7 @@ pub fn run_batch(
             let res = overrides.scenario(base, i).and_then(|sc| {
                 let mut opts = SimOptions::new(dt);
                 opts.interrupt = interrupt;
+                opts.check_stability = check_stability;
                 simulate(&sc, controller, &opts)
             });
             match res {
@@ -131,10 +173,28 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| run_batch(&base, &c, &ov, 1e-4, None))
+                .install(|| run_batch(&base, &c, &ov, 1e-4, true, None))
         };
         let (a, b) = (run(1), run(2));
         assert_eq!(a, b);
         assert!(a.iter().all(|r| r.outcome == Ok(Status::Ok)));
+    }
+
+    #[test]
+    fn invalid_sample_reported_before_work() {
+        let base = Scenario::paper();
+        let ov = Overrides::new(
+            &base,
+            &["robot.mass[1]".to_string()],
+            vec![vec![1.0, -2.0, 0.5, -1.0]],
+            4,
+        )
+        .unwrap();
+        let c = ControllerSpec::by_name("smc").unwrap();
+        let err = validate_batch(&base, &c, &ov, 1e-4).unwrap_err();
+        assert_eq!(err.sample, 1);
+        assert_eq!(err.error.path(), Some("robot.mass[1]"));
+        let wrong_len = Overrides::new(&base, &["robot.mass[1]".to_string()], vec![vec![1.0; 3]], 4);
+        assert!(matches!(wrong_len, Err(Error::Shape { .. })));
     }
 }

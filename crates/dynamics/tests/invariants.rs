@@ -39,7 +39,9 @@ fn energy_drift(variant: ModelVariant) -> f64 {
         0.5 * qd.dot(&(plant.inertia(&q) * qd))
     };
     let e0 = energy(0);
-    (0..rec.t.len()).map(|i| ((energy(i) - e0) / e0).abs()).fold(0.0, f64::max)
+    (0..rec.t.len())
+        .map(|i| ((energy(i) - e0) / e0).abs())
+        .fold(0.0, f64::max)
 }
 
 /// Kinetic energy `qd^T (M + N^2 Jm) qd / 2` is conserved over 10 s at
@@ -64,7 +66,12 @@ fn as_printed_model_does_not_conserve_energy() {
 fn standard_test_all_controllers() {
     let sc = Scenario::paper();
     for name in ["pid_smc", "ctc", "smc", "iosmc"] {
-        let out = simulate(&sc, &ControllerSpec::by_name(name).unwrap(), &SimOptions::new(1e-4)).unwrap();
+        let out = simulate(
+            &sc,
+            &ControllerSpec::by_name(name).unwrap(),
+            &SimOptions::new(1e-4),
+        )
+        .unwrap();
         assert_eq!(out.status, Status::Ok, "{name}");
         let m = out.metrics;
         for v in [m.iae, m.isv, m.max_error, m.chattering] {
@@ -77,7 +84,12 @@ fn standard_test_all_controllers() {
 #[test]
 fn unstable_step_is_refused() {
     let sc = Scenario::paper();
-    let err = simulate(&sc, &ControllerSpec::by_name("pid_smc").unwrap(), &SimOptions::new(1e-3)).unwrap_err();
+    let err = simulate(
+        &sc,
+        &ControllerSpec::by_name("pid_smc").unwrap(),
+        &SimOptions::new(1e-3),
+    )
+    .unwrap_err();
     match err {
         dynamics::Error::StepTooLarge { max_dt, .. } => assert!(max_dt < 1e-3 && max_dt > 1e-4),
         e => panic!("unexpected {e}"),

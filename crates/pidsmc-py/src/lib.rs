@@ -1,6 +1,7 @@
 //! Python bindings of the `pidsmc` core: conversion, validation and error
 //! mapping only; the physics lives in `crates/dynamics`.
 
+mod batch;
 mod controllers;
 mod convert;
 mod errors;
@@ -30,6 +31,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(paper_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::max_stable_dt, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::run_batch, m)?)?;
     m.add_function(wrap_pyfunction!(controllers::_controller_from_json, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

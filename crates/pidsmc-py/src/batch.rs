@@ -1,0 +1,191 @@
+//! `run_batch`: many samples of one scenario under one controller, in
+//! parallel in Rust, metrics only.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use dynamics::closed_loop::Status;
+use dynamics::sweep::{run_batch as core_run_batch, validate_batch, Overrides};
+use dynamics::Error;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::controllers::extract_controller;
+use crate::convert::to_f64_array;
+use crate::errors::{to_py, IntoPy};
+use crate::scenario::PyScenario;
+
+/// Run a batch of parameter samples in parallel (rayon, GIL released).
+///
+/// Parameters
+/// ----------
+/// scenario : Scenario
+///     The base scenario.
+/// controller : str or controller object
+/// paths : list of str
+///     Parameter paths overridden per sample.
+/// columns : list of array_like
+///     One per path, shape ``(n,)`` for a scalar or element path, or
+///     ``(n, *shape)`` for a whole array parameter.
+/// dt : float
+///     RK4 step, s.
+/// n_threads : int, optional
+///     Worker threads (default: all cores).
+/// validate : bool
+///     Check every sample (ranges, event grid, stability bound) before any
+///     run and raise on the first invalid one (default True).
+///
+/// Returns
+/// -------
+/// dict
+///     ``iae``, ``isv``, ``max_error``, ``chattering`` (n, 3);
+///     ``status`` list of "ok" / "diverged" / "invalid"; ``diverged_at``
+///     (n,), NaN unless diverged; ``error`` list of messages or None.
+#[pyfunction]
+#[pyo3(signature = (scenario, controller, paths, columns, dt=1e-4, n_threads=None, validate=true))]
+#[allow(clippy::too_many_arguments)]
+pub fn run_batch<'py>(
+    py: Python<'py>,
+    scenario: &PyScenario,
+    controller: &Bound<'py, PyAny>,
+    paths: Vec<String>,
+    columns: &Bound<'py, PyList>,
+    dt: f64,
+    n_threads: Option<i64>,
+    validate: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let spec = extract_controller(controller)?;
+    let base = &scenario.inner;
+    if columns.len() != paths.len() {
+        return Err(to_py(
+            py,
+            Error::Shape {
+                path: "columns".into(),
+                expected: format!("{} column(s), one per path", paths.len()),
+                got: columns.len().to_string(),
+            },
+        ));
+    }
+    let mut n_samples: Option<usize> = None;
+    let mut data = Vec::with_capacity(paths.len());
+    for (path, col) in paths.iter().zip(columns.iter()) {
+        let (values, shape) = to_f64_array(&col, path)?;
+        let n = shape.first().copied().unwrap_or(1);
+        if *n_samples.get_or_insert(n) != n {
+            return Err(to_py(
+                py,
+                Error::Shape {
+                    path: path.clone(),
+                    expected: format!("{} samples like the first column", n_samples.unwrap_or(0)),
+                    got: format!("{n}"),
+                },
+            ));
+        }
+        data.push(values);
+    }
+    let n = n_samples.unwrap_or(0);
+    let overrides = Overrides::new(base, &paths, data, n).py_err(py)?;
+    let threads = match n_threads {
+        None => 0,
+        Some(t) if t >= 1 => t as usize,
+        Some(t) => {
+            return Err(to_py(
+                py,
+                Error::InvalidValue {
+                    path: "n_threads".into(),
+                    value: t as f64,
+                    allowed: "an integer >= 1 or None".into(),
+                },
+            ))
+        }
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let stop = AtomicBool::new(false);
+    let interrupt = || stop.load(Ordering::Relaxed);
+    // Workers run on the pool; this thread waits and turns Ctrl-C into a
+    // stop flag the runs poll.
+    let (checked, rows) = py.detach(|| {
+        std::thread::scope(|s| {
+            let worker = s.spawn(|| {
+                pool.install(|| {
+                    if validate {
+                        validate_batch(base, &spec, &overrides, dt)?;
+                    }
+                    Ok::<_, dynamics::sweep::SampleError>(core_run_batch(
+                        base,
+                        &spec,
+                        &overrides,
+                        dt,
+                        !validate,
+                        Some(&interrupt),
+                    ))
+                })
+            });
+            while !worker.is_finished() {
+                std::thread::sleep(Duration::from_millis(20));
+                if Python::attach(|py| py.check_signals().is_err()) {
+                    stop.store(true, Ordering::Relaxed);
+                }
+            }
+            match worker.join().expect("batch worker panicked") {
+                Ok(rows) => (Ok(()), rows),
+                Err(e) => (Err(e), Vec::new()),
+            }
+        })
+    });
+    if let Err(e) = checked {
+        let msg = format!("sample {}: {}", e.sample, e.error);
+        let err = to_py(py, e.error);
+        let value = err.value(py);
+        value.setattr("sample", e.sample)?;
+        value.setattr("args", (msg,))?;
+        return Err(err);
+    }
+    if stop.load(Ordering::Relaxed) || rows.iter().any(|r| matches!(r.outcome, Err(Error::Interrupted))) {
+        return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(
+            "batch interrupted",
+        ));
+    }
+    let m3 = |f: &dyn Fn(&dynamics::metrics::Metrics) -> dynamics::V3| {
+        let flat: Vec<f64> = rows
+            .iter()
+            .flat_map(|r| f(&r.metrics).iter().copied().collect::<Vec<_>>())
+            .collect();
+        Array2::from_shape_vec((rows.len(), 3), flat)
+            .expect("n x 3")
+            .into_pyarray(py)
+    };
+    let out = PyDict::new(py);
+    out.set_item("iae", m3(&|m| m.iae))?;
+    out.set_item("isv", m3(&|m| m.isv))?;
+    out.set_item("max_error", m3(&|m| m.max_error))?;
+    out.set_item("chattering", m3(&|m| m.chattering))?;
+    let status: Vec<&str> = rows
+        .iter()
+        .map(|r| match r.outcome {
+            Ok(Status::Ok) => "ok",
+            Ok(Status::Diverged { .. }) => "diverged",
+            Err(_) => "invalid",
+        })
+        .collect();
+    let diverged_at: Vec<f64> = rows
+        .iter()
+        .map(|r| match r.outcome {
+            Ok(Status::Diverged { t }) => t,
+            _ => f64::NAN,
+        })
+        .collect();
+    let errors: Vec<Option<String>> = rows
+        .iter()
+        .map(|r| r.outcome.as_ref().err().map(|e| e.to_string()))
+        .collect();
+    out.set_item("status", status)?;
+    out.set_item("diverged_at", PyArray1::from_vec(py, diverged_at))?;
+    out.set_item("error", errors)?;
+    Ok(out)
+}
