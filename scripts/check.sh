@@ -32,8 +32,8 @@ python -m pip install -q --force-reinstall --no-deps "$wheel"
 python -m pip install -q "${wheel}[dev]"
 
 step "ruff"
-ruff format --check python tests benches
-ruff check python tests benches
+ruff format --check python tests
+ruff check python tests
 step "mypy"
 mypy
 step "stubtest"

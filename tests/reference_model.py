@@ -23,6 +23,7 @@ Conventions
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -51,18 +52,18 @@ def mass_matrix(q, mass, length, d33_coeff=1.0 / 3.0, variant="consistent"):
     else:
         raise ValueError(f"unknown variant {variant!r}")
     # eq 53
-    d11 = (l1 * l1 * m1 / 3.0
-           + (l1 * l1 + l1 * l2 * c2 + l2 * l2 / 3.0) * m2
-           + (l1 * l1 + 2.0 * l1 * l2 * cm3 + l2 * l2) * m3)
+    d11 = (
+        l1 * l1 * m1 / 3.0
+        + (l1 * l1 + l1 * l2 * c2 + l2 * l2 / 3.0) * m2
+        + (l1 * l1 + 2.0 * l1 * l2 * cm3 + l2 * l2) * m3
+    )
     # eq 54 (printed minus sign kept, N1)
     d12 = -(0.5 * l1 * l2 * c2 + l2 * l2 / 3.0) * m2 - (l1 * l2 * cm3 + l2 * l2) * m3
     # eq 55
     d22 = l2 * l2 * m2 / 3.0 + l2 * l2 * m3
     # N1
     d33 = d33_coeff * m3 * l3 * l3
-    return np.array([[d11, d12, 0.0],
-                     [d12, d22, 0.0],
-                     [0.0, 0.0, d33]])
+    return np.array([[d11, d12, 0.0], [d12, d22, 0.0], [0.0, 0.0, d33]])
 
 
 def coriolis(q, qd, mass, length, variant="consistent"):
@@ -87,7 +88,7 @@ def coriolis(q, qd, mass, length, variant="consistent"):
     Check: dM/dt - 2C = beta s2 [[0, 2 qd1 - qd2], [qd2 - 2 qd1, 0]] is skew
     (Property 2, eq 7).  The test file re-derives C by finite differences.
     """
-    m1, m2, m3 = (float(x) for x in mass)
+    _m1, m2, m3 = (float(x) for x in mass)
     l1, l2, _ = (float(x) for x in length)
     s2 = math.sin(float(q[1]))
     qd1, qd2 = float(qd[0]), float(qd[1])
@@ -120,6 +121,7 @@ def friction(qd, viscous, coulomb):
 # --------------------------------------------------------------------------
 # Actuator side, eq 5 with N2
 # --------------------------------------------------------------------------
+
 
 def nkt(act):
     return np.asarray(act["gear"], float) * np.asarray(act["kt"], float)
@@ -159,11 +161,13 @@ def plant_acceleration(q, qd, u_app, rob, act, tau_d=None, variant="consistent")
     qd = np.asarray(qd, float)
     Mt = mass_matrix(q, rob["mass"], rob["length"], rob["d33_coeff"], variant)
     Mt = Mt + np.diag(N * N * np.asarray(act["jm"], float))
-    rhs = (nkt(act) * np.asarray(u_app, float)
-           - coriolis(q, qd, rob["mass"], rob["length"], variant) @ qd
-           - friction(qd, rob["viscous"], rob["coulomb"])
-           - N * N * np.asarray(act["dm"], float) * qd
-           - gravity(q))
+    rhs = (
+        nkt(act) * np.asarray(u_app, float)
+        - coriolis(q, qd, rob["mass"], rob["length"], variant) @ qd
+        - friction(qd, rob["viscous"], rob["coulomb"])
+        - N * N * np.asarray(act["dm"], float) * qd
+        - gravity(q)
+    )
     if tau_d is not None:
         rhs = rhs - tau_d
     return np.linalg.solve(Mt, rhs)
@@ -172,6 +176,7 @@ def plant_acceleration(q, qd, u_app, rob, act, tau_d=None, variant="consistent")
 # --------------------------------------------------------------------------
 # Reference trajectory (eqs 59-61) and disturbance (N7)
 # --------------------------------------------------------------------------
+
 
 def desired(t, offset, amplitude, omega, phase):
     """q_des_j = offset_j + sum_k A_jk sin(w_jk t + ph_jk) and its derivatives."""
@@ -198,8 +203,9 @@ def disturbance(t, active, scale, amplitude, omega, phase):
 # --------------------------------------------------------------------------
 
 DEFAULTS = {
-    "pid_smc": dict(gamma=20.0, kp=50.0, kd1=50.0, kd2=10.0, k=50.0, ki=100.0,
-                    a1=5.0, a2=5.0, lpf=True),
+    "pid_smc": dict(
+        gamma=20.0, kp=50.0, kd1=50.0, kd2=10.0, k=50.0, ki=100.0, a1=5.0, a2=5.0, lpf=True
+    ),
     "ctc": dict(kp=100.0, kv=20.0, friction_compensation=False, lpf=False, gamma=20.0),
     "smc": dict(k=30.0, phi=0.05, c=10.0, lpf=False, gamma=20.0),
     "iosmc": dict(k=25.0, phi=0.05, c=10.0, adaptation_gain=0.0, lpf=False, gamma=20.0),
@@ -232,8 +238,10 @@ def iosmc_regressor(q, qd, qd_r, qdd_r, rob0, variant="consistent"):
     for i in range(3):
         unit = np.zeros(3)
         unit[i] = 1.0
-        Y[:, i] = (mass_matrix(q, unit, rob0["length"], rob0["d33_coeff"], variant) @ qdd_r
-                   + coriolis(q, qd, unit, rob0["length"], variant) @ qd_r)
+        Y[:, i] = (
+            mass_matrix(q, unit, rob0["length"], rob0["d33_coeff"], variant) @ qdd_r
+            + coriolis(q, qd, unit, rob0["length"], variant) @ qd_r
+        )
     for i in range(3):
         Y[i, 3 + i] = qd[i]
         Y[i, 6 + i] = np.sign(qd[i])
@@ -252,16 +260,23 @@ def controller_output(name, cp, t, q, qd, z, traj, rob0, act, variant, qdd_true=
     if name == "pid_smc":
         # eqs 25-28; dde from the true plant acceleration (N4)
         dde = qdddes - qdd_true
-        S = cp["a1"] * e + cp["a2"] * de + dde                         # eq 25
-        u = (cp["kp"] * e + cp["kd1"] * de + cp["kd2"] * dde           # eq 27
-             + cp["ki"] * z + cp["k"] * np.sign(S))                    # eq 28
+        S = cp["a1"] * e + cp["a2"] * de + dde  # eq 25
+        u = (
+            cp["kp"] * e
+            + cp["kd1"] * de
+            + cp["kd2"] * dde  # eq 27
+            + cp["ki"] * z
+            + cp["k"] * np.sign(S)
+        )  # eq 28
         return u, S
     if name == "ctc":
         # Table 1 / N5 on the actuator side with nominal parameters
         v = qdddes + cp["kv"] * de + cp["kp"] * e
-        u = (mass_matrix_h(q, rob0, act, variant) @ v
-             + coriolis_h(q, qd, rob0, act, variant) @ qd
-             + gravity_h(q, act))
+        u = (
+            mass_matrix_h(q, rob0, act, variant) @ v
+            + coriolis_h(q, qd, rob0, act, variant) @ qd
+            + gravity_h(q, act)
+        )
         if cp["friction_compensation"]:
             u = u + friction_h(qd, rob0, act)
         return u, np.zeros(0)
@@ -270,17 +285,25 @@ def controller_output(name, cp, t, q, qd, z, traj, rob0, act, variant, qdd_true=
     qd_r = qddes + c * e
     qdd_r = qdddes + c * de
     if name == "smc":
-        u = (mass_matrix_h(q, rob0, act, variant) @ qdd_r
-             + coriolis_h(q, qd, rob0, act, variant) @ qd_r
-             + gravity_h(q, act) + friction_h(qd, rob0, act)
-             + cp["k"] * sat(s / cp["phi"]) + s)
+        u = (
+            mass_matrix_h(q, rob0, act, variant) @ qdd_r
+            + coriolis_h(q, qd, rob0, act, variant) @ qd_r
+            + gravity_h(q, act)
+            + friction_h(qd, rob0, act)
+            + cp["k"] * sat(s / cp["phi"])
+            + s
+        )
         return u, np.zeros(0)
     if name == "iosmc":
         # Slotine-Li adaptive (N5); z = a_hat
         N = np.asarray(act["gear"], float)
         Y = iosmc_regressor(q, qd, qd_r, qdd_r, rob0, variant)
-        tau = (Y @ z + N * N * np.asarray(act["jm"], float) * qdd_r
-               + N * N * np.asarray(act["dm"], float) * qd + gravity(q))
+        tau = (
+            Y @ z
+            + N * N * np.asarray(act["jm"], float) * qdd_r
+            + N * N * np.asarray(act["dm"], float) * qd
+            + gravity(q)
+        )
         u = tau / nkt(act) + cp["k"] * sat(s / cp["phi"]) + s
         dz = cp["adaptation_gain"] * (Y.T @ s)
         return u, dz
@@ -290,6 +313,7 @@ def controller_output(name, cp, t, q, qd, z, traj, rob0, act, variant, qdd_true=
 # --------------------------------------------------------------------------
 # Parameters
 # --------------------------------------------------------------------------
+
 
 def _arr(params, key):
     return np.asarray(params[key], dtype=float)
@@ -337,8 +361,10 @@ def plant_params_at(params, t_n, dt):
 # Simulation (classic RK4, fixed dt, whole state)
 # --------------------------------------------------------------------------
 
-def simulate_reference(params, controller, ctrl_params=None, dt=1e-4, t_final=None,
-                       record_every=1, variant=None):
+
+def simulate_reference(
+    params, controller, ctrl_params=None, dt=1e-4, t_final=None, record_every=1, variant=None
+):
     """Run the closed loop with classic RK4 and return metrics and final state.
 
     params: dict path -> value as given by ``Scenario.params()``.
@@ -364,12 +390,14 @@ def simulate_reference(params, controller, ctrl_params=None, dt=1e-4, t_final=No
     lpf = bool(cp["lpf"])
     gamma = cp["gamma"]
 
-    rob0 = robot_from_params(params)          # nominal model for the controllers
+    rob0 = robot_from_params(params)  # nominal model for the controllers
     act = actuator_from_params(params)
-    traj = (_arr(params, "trajectory.offset"),
-            np.atleast_2d(_arr(params, "trajectory.amplitude")),
-            np.atleast_2d(_arr(params, "trajectory.omega")),
-            np.atleast_2d(_arr(params, "trajectory.phase")))
+    traj = (
+        _arr(params, "trajectory.offset"),
+        np.atleast_2d(_arr(params, "trajectory.amplitude")),
+        np.atleast_2d(_arr(params, "trajectory.omega")),
+        np.atleast_2d(_arr(params, "trajectory.phase")),
+    )
     d_scale = float(params["disturbance.scale"])
     d_ton = np.atleast_1d(_arr(params, "disturbance.t_on"))
     d_amp = np.asarray(params["disturbance.amplitude"], float).reshape(-1, 3)
@@ -390,8 +418,9 @@ def simulate_reference(params, controller, ctrl_params=None, dt=1e-4, t_final=No
         if controller == "pid_smc" or lpf:
             u_app = uf
             qdd = plant_acceleration(q, qd, u_app, rob_plant, act, tau_d, variant)
-            u, dz = controller_output(controller, cp, t, q, qd, z, traj, rob0, act,
-                                      variant, qdd_true=qdd)
+            u, dz = controller_output(
+                controller, cp, t, q, qd, z, traj, rob0, act, variant, qdd_true=qdd
+            )
             duf = gamma * (u - uf)
         else:
             u, dz = controller_output(controller, cp, t, q, qd, z, traj, rob0, act, variant)
@@ -405,12 +434,13 @@ def simulate_reference(params, controller, ctrl_params=None, dt=1e-4, t_final=No
         """Applied voltage at a step boundary (for chattering / recording)."""
         if controller == "pid_smc" or lpf:
             return x[6:9].copy()
-        u, _ = controller_output(controller, cp, t, x[0:3], x[3:6], x[15:], traj,
-                                 rob0, act, variant)
+        u, _ = controller_output(
+            controller, cp, t, x[0:3], x[3:6], x[15:], traj, rob0, act, variant
+        )
         return u
 
-    n_steps = int(round(t_final / dt))
-    rec = {"t": [], "q": [], "qd": [], "q_des": [], "e": [], "u": []}
+    n_steps = round(t_final / dt)
+    rec: dict[str, list[Any]] = {"t": [], "q": [], "qd": [], "q_des": [], "e": [], "u": []}
     max_err = np.zeros(3)
     any_settled = False
     chat = np.zeros(3)
@@ -472,6 +502,7 @@ def simulate_reference(params, controller, ctrl_params=None, dt=1e-4, t_final=No
 # The paper's standard test, read independently (eqs 52-61, Table 1, N1-N8)
 # --------------------------------------------------------------------------
 
+
 def paper_params():
     """Scenario parameters of the paper's standard test, as a params dict."""
     half_pi = math.pi / 2.0
@@ -487,15 +518,11 @@ def paper_params():
         "actuator.kt": np.array([19 / 40, 19 / 80, 19 / 80]),
         # eqs 59-61, cos(x) = sin(x + pi/2)
         "trajectory.offset": np.array([0.3, 0.4, 0.1]),
-        "trajectory.amplitude": np.array([[0.1, 0.3, 0.2],
-                                          [0.1, 0.3, 0.2],
-                                          [0.1, 0.2, 0.3]]),
-        "trajectory.omega": np.array([[1.0, 2.0, 3.0],
-                                      [1.0, 3.0, 4.0],
-                                      [1.0, 2.0, 3.0]]),
-        "trajectory.phase": np.array([[0.0, 0.0, 0.0],
-                                      [half_pi, half_pi, half_pi],
-                                      [0.0, half_pi, 0.0]]),
+        "trajectory.amplitude": np.array([[0.1, 0.3, 0.2], [0.1, 0.3, 0.2], [0.1, 0.2, 0.3]]),
+        "trajectory.omega": np.array([[1.0, 2.0, 3.0], [1.0, 3.0, 4.0], [1.0, 2.0, 3.0]]),
+        "trajectory.phase": np.array(
+            [[0.0, 0.0, 0.0], [half_pi, half_pi, half_pi], [0.0, half_pi, 0.0]]
+        ),
         # N7
         "disturbance.scale": 1.0,
         "disturbance.t_on": np.array([0.0, 1.5, 2.0]),

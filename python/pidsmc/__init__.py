@@ -12,6 +12,7 @@ controllers: the model-free PID-SMC (eqs 25-28), CTC, SMC and IOSMC
 'ok'
 """
 
+from pidsmc import plot, sampling, scenarios
 from pidsmc._core import (
     Ctc,
     Iosmc,
@@ -25,6 +26,7 @@ from pidsmc._core import (
     paper_scenario,
     simulate,
 )
+from pidsmc.conditions import check_conditions
 from pidsmc.errors import (
     OffGridError,
     ParameterError,
@@ -35,6 +37,7 @@ from pidsmc.errors import (
     UnknownControllerError,
     UnknownParameterError,
 )
+from pidsmc.sweep import SweepError, sweep
 
 #: Names accepted by :func:`simulate` for the controllers of Table 1.
 CONTROLLERS = ("pid_smc", "iosmc", "smc", "ctc")
@@ -54,10 +57,16 @@ __all__ = [
     "SimResult",
     "Smc",
     "StepSizeError",
+    "SweepError",
     "UnknownControllerError",
     "UnknownParameterError",
     "__version__",
+    "check_conditions",
     "max_stable_dt",
     "paper_scenario",
+    "plot",
+    "sampling",
+    "scenarios",
     "simulate",
+    "sweep",
 ]

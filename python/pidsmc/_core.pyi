@@ -196,8 +196,9 @@ def paper_scenario() -> Scenario: ...
 def simulate(
     scenario: Scenario,
     controller: str | _Controller,
-    dt: float = 1e-4,
-    record_every: int = 0,
+    dt: float | None = None,
+    record_every: int | None = None,
+    seed: int | None = None,
 ) -> SimResult: ...
 def max_stable_dt(scenario: Scenario, controller: str | _Controller) -> float: ...
 def run_batch(
@@ -205,8 +206,10 @@ def run_batch(
     controller: str | _Controller,
     paths: list[str],
     columns: list[_ArrayLike],
-    dt: float = 1e-4,
+    dt: float | None = None,
     n_threads: int | None = None,
     validate: bool = True,
+    seed: int | None = None,
+    first_index: int = 0,
 ) -> dict[str, Any]: ...
 def _controller_from_json(text: str) -> _Controller: ...

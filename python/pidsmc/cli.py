@@ -1,134 +1,118 @@
-"""Command line: ``pidsmc reproduce`` runs the paper's standard test.
+"""Command line: ``pidsmc reproduce`` re-runs the paper's experiment.
 
-Prints Table 2 (IAE) and Table 3 (ISV) with this library's values beside
-the paper's, per link, plus max |e| after the settling time and the
-chattering measure, and the ranking per link compared with the paper's.
+``pidsmc reproduce`` runs the standard test (or a named robustness case) for
+the four controllers of Table 1, prints Table 2 (IAE) and Table 3 (ISV) with
+this library's values beside the paper's, per link, plus max |e| after the
+settling time, the chattering measure, the ranking per link compared with the
+paper's and the stability conditions (29)-(33), and writes figures 2-4,
+``report.md``, ``metrics.csv`` and ``metrics.json`` to a directory
+(:mod:`pidsmc.report`). ``--claims`` adds the claims check, ``--studies``
+the step-size and gamma studies. Progress goes to stderr.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
-import numpy as np
+from pidsmc import scenarios
+from pidsmc.errors import PidsmcError
+from pidsmc.report import Progress
+from pidsmc.report import reproduce as build_report
 
-from pidsmc import CONTROLLERS, paper_scenario, simulate
-from pidsmc.paper import LABELS, TABLE2_IAE, TABLE3_ISV, ranking
-
-
-def _run_standard_test(dt: float, t_final: float | None) -> dict[str, dict[str, object]]:
-    sc = paper_scenario()
-    if t_final is not None:
-        sc = sc.with_params({"t_final": t_final})
-    out: dict[str, dict[str, object]] = {}
-    for name in CONTROLLERS:
-        start = time.perf_counter()
-        r = simulate(sc, name, dt=dt)
-        elapsed = time.perf_counter() - start
-        print(f"  {LABELS[name]:8s} {r.status:8s} {elapsed * 1e3:7.1f} ms", file=sys.stderr)
-        out[name] = {
-            "status": r.status,
-            "diverged_at": r.diverged_at,
-            "iae": r.iae.tolist(),
-            "isv": r.isv.tolist(),
-            "max_error": r.max_error.tolist(),
-            "chattering": r.chattering.tolist(),
-        }
-    return out
-
-
-def _table(
-    title: str,
-    ours: dict[str, tuple[float, float, float]],
-    paper: dict[str, tuple[float, float, float]] | None,
-    fmt: str,
-) -> str:
-    header = "| link | " + " | ".join(
-        f"{LABELS[n]} (ours)" + (f" | {LABELS[n]} (paper)" if paper else "") for n in CONTROLLERS
-    )
-    cols = len(CONTROLLERS) * (2 if paper else 1)
-    lines = [f"**{title}**", "", header + " |", "|---" * (cols + 1) + "|"]
-    for link in range(3):
-        cells = []
-        for n in CONTROLLERS:
-            cells.append(format(ours[n][link], fmt))
-            if paper:
-                cells.append(format(paper[n][link], fmt))
-        lines.append(f"| {link + 1} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def _rankings(
-    ours: dict[str, tuple[float, float, float]], paper: dict[str, tuple[float, float, float]]
-) -> str:
-    lines = [
-        "| link | ranking (ours, best first) | ranking (paper) | agrees |",
-        "|---|---|---|---|",
-    ]
-    for link in range(3):
-        a = [LABELS[n] for n in ranking(ours, link)]
-        b = [LABELS[n] for n in ranking(paper, link)]
-        lines.append(
-            f"| {link + 1} | {' < '.join(a)} | {' < '.join(b)} | {'yes' if a == b else 'no'} |"
-        )
-    return "\n".join(lines)
-
-
-def _as3(results: dict[str, dict[str, object]], key: str) -> dict[str, tuple[float, float, float]]:
-    out: dict[str, tuple[float, float, float]] = {}
-    for n in CONTROLLERS:
-        v = np.asarray(results[n][key], dtype=float)
-        out[n] = (float(v[0]), float(v[1]), float(v[2]))
-    return out
+__all__ = ["main", "reproduce"]
 
 
 def reproduce(argv: Sequence[str]) -> int:
-    """``pidsmc reproduce``: the standard test for the four controllers."""
-    p = argparse.ArgumentParser(prog="pidsmc reproduce", description=reproduce.__doc__)
+    """``pidsmc reproduce``: the paper's experiment, its tables, figures and claims."""
+    p = argparse.ArgumentParser(
+        prog="pidsmc reproduce",
+        description="Re-run the paper's standard test (or a robustness case) for the four "
+        "controllers of Table 1; print the tables beside the paper's and write figures, "
+        "report.md, metrics.csv and metrics.json.",
+    )
+    p.add_argument(
+        "--out",
+        default="pidsmc-report",
+        metavar="DIR",
+        help="output directory (default ./pidsmc-report)",
+    )
     p.add_argument("--dt", type=float, default=1e-4, help="RK4 step, s (default 1e-4)")
+    p.add_argument(
+        "--format",
+        choices=["md", "json"],
+        default="md",
+        help="what goes to stdout: the report's tables (md) or metrics.json (json)",
+    )
     p.add_argument("--t-final", type=float, default=None, help="horizon, s (default 10)")
-    p.add_argument("--format", choices=["md", "json"], default="md")
+    p.add_argument(
+        "--case",
+        choices=scenarios.names(),
+        default="standard",
+        help="robustness case (pidsmc.scenarios; default standard)",
+    )
+    p.add_argument(
+        "--claims",
+        action="store_true",
+        help="rerun the comparison under each alternative reading of the paper",
+    )
+    p.add_argument(
+        "--studies",
+        action="store_true",
+        help="step-size convergence and gamma studies (takes a minute or two)",
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     args = p.parse_args(argv)
-    print(f"pidsmc reproduce: standard test, dt = {args.dt:g} s", file=sys.stderr)
-    results = _run_standard_test(args.dt, args.t_final)
+    if not args.dt > 0:
+        p.error("--dt must be > 0")
+    if args.t_final is not None and not args.t_final > 0:
+        p.error("--t-final must be > 0")
+    progress = Progress(stream=None if args.quiet else sys.stderr)
+    try:
+        report = build_report(
+            case=args.case,
+            dt=args.dt,
+            t_final=args.t_final,
+            claims=args.claims,
+            studies=args.studies,
+            progress=progress,
+        )
+        files = report.write(args.out, progress)
+    except PidsmcError as exc:
+        print(f"pidsmc reproduce: {exc}", file=sys.stderr)
+        return 2
+    progress.note(
+        f"pidsmc reproduce: wrote {', '.join(f.name for f in files)} "
+        f"({report.elapsed:.1f} s of computing)"
+    )
     if args.format == "json":
-        print(json.dumps(results, indent=2))
-        return 0
-    iae, isv = _as3(results, "iae"), _as3(results, "isv")
-    parts = [
-        _table("Table 2: IAE (rad s)", iae, TABLE2_IAE, ".4f"),
-        _table("Table 3: ISV (V^2 s)", isv, TABLE3_ISV, ".4g"),
-        _table("max |e| after the settling time (rad)", _as3(results, "max_error"), None, ".3e"),
-        _table(
-            "chattering: total variation of the voltage per second (V/s)",
-            _as3(results, "chattering"),
-            None,
-            ".1f",
-        ),
-        "**IAE ranking per link**\n\n" + _rankings(iae, TABLE2_IAE),
-        "The paper's tables cannot be matched numerically (docs/model.md, NOTES section 8): "
-        "what is compared is the experiment and the ranking.",
-    ]
-    statuses = {n: results[n]["status"] for n in CONTROLLERS}
-    if any(s != "ok" for s in statuses.values()):
-        parts.append(f"Runs that did not finish: {statuses}")
-    print("\n\n".join(parts))
+        print(report.to_json())
+    else:
+        print(report.to_markdown(terminal=True))
     return 0
+
+
+#: One line of help per subcommand, for ``pidsmc --help``.
+HELP: dict[str, str] = {
+    "reproduce": "re-run the paper's experiment: tables beside the paper's, figures, claims",
+    "sweep": "Monte Carlo robustness sweeps",
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pidsmc`` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"reproduce": reproduce}
+    from pidsmc import sweep_cli  # imported here: it pulls in pandas and pyarrow
+
+    commands: dict[str, Callable[[Sequence[str]], int]] = {
+        "reproduce": reproduce,
+        "sweep": sweep_cli.main,
+    }
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in commands:
-        print(
-            "usage: pidsmc {reproduce} [options]\n\n  reproduce  run the paper's standard test "
-            "and print its tables beside the paper's",
-            file=sys.stderr,
-        )
+        lines = [f"usage: pidsmc {{{','.join(commands)}}} [options]", ""]
+        lines += [f"  {name:10s} {HELP.get(name, '')}" for name in commands]
+        print("\n".join(lines), file=sys.stderr)
         return 0 if argv and argv[0] in ("-h", "--help") else 2
     return commands[argv[0]](argv[1:])
 

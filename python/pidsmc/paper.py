@@ -1,10 +1,23 @@
 """Values printed in the paper, for side-by-side comparison.
 
-Tables 2 and 3 of the PID-SMC paper ("standard simulation"), per link.
-NOTES section 8 explains why they cannot be matched numerically.
+Table 1 (controller gains), Tables 2 and 3 of the PID-SMC paper ("standard
+simulation"), per link. NOTES section 8 explains why Tables 2-3 cannot be
+matched numerically: what is compared is the experiment and the ranking.
 """
 
 from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+__all__ = [
+    "LABELS",
+    "PAPER_ORDER",
+    "TABLE1",
+    "TABLE2_IAE",
+    "TABLE3_ISV",
+    "ranking",
+]
 
 #: Table 2: IAE per link (links 1, 2, 3) for each method.
 TABLE2_IAE: dict[str, tuple[float, float, float]] = {
@@ -22,6 +35,17 @@ TABLE3_ISV: dict[str, tuple[float, float, float]] = {
     "ctc": (2.7120, 2.2530, 11.810),
 }
 
+#: Table 1: the gains of each method (every gain is diagonal with equal
+#: entries; ``k`` is the paper's ``k`` / ``k1`` / ``k2``). These are the
+#: defaults of :class:`pidsmc.PidSmc`, :class:`pidsmc.Iosmc`,
+#: :class:`pidsmc.Smc` and :class:`pidsmc.Ctc`.
+TABLE1: dict[str, dict[str, float]] = {
+    "pid_smc": {"kp": 50.0, "kd1": 50.0, "kd2": 10.0, "k": 50.0, "ki": 100.0, "a1": 5.0, "a2": 5.0},
+    "iosmc": {"k": 25.0, "phi": 0.05, "c": 10.0},
+    "smc": {"k": 30.0, "phi": 0.05, "c": 10.0},
+    "ctc": {"kv": 20.0, "kp": 100.0},
+}
+
 #: Display names used in the paper's tables.
 LABELS: dict[str, str] = {
     "pid_smc": "Proposed",
@@ -30,7 +54,30 @@ LABELS: dict[str, str] = {
     "ctc": "CTC",
 }
 
+#: The IAE ordering the paper's Table 2 shows on every link, best first:
+#: Proposed < IOSMC < SMC < CTC.
+PAPER_ORDER: tuple[str, ...] = ("pid_smc", "iosmc", "smc", "ctc")
 
-def ranking(values: dict[str, tuple[float, float, float]], link: int) -> list[str]:
-    """Controllers ordered best (smallest) first on one link (0-based)."""
-    return sorted(values, key=lambda name: values[name][link])
+
+def ranking(values: Mapping[str, Sequence[float]], link: int) -> list[str]:
+    """Controllers ordered best (smallest) first on one link.
+
+    Parameters
+    ----------
+    values : mapping of str to sequence of float
+        Index per link (IAE, eq 62, or ISV, eq 63) for each controller.
+    link : int
+        0-based link index.
+
+    Returns
+    -------
+    list of str
+        Controller names, smallest value first. A NaN value (a run that was
+        refused or diverged) sorts last; ties keep the input order.
+    """
+
+    def key(name: str) -> float:
+        v = float(values[name][link])
+        return math.inf if math.isnan(v) else v
+
+    return sorted(values, key=key)

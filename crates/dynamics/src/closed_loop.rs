@@ -9,6 +9,7 @@ use crate::disturbance::Disturbance;
 use crate::error::{Error, Result};
 use crate::filter;
 use crate::integrator::{rk4_step, RkState};
+use crate::measurement::{Mode, Sensor};
 use crate::metrics::{BoundaryMetrics, Metrics};
 use crate::params::Params;
 use crate::plant::Plant;
@@ -88,6 +89,8 @@ struct Loop<'a> {
     trajectory: &'a Trajectory,
     disturbance: &'a Disturbance,
     gamma: Option<V3>,
+    /// Measured mode: the law's output held since the last sample.
+    held: Option<V3>,
 }
 
 impl Loop<'_> {
@@ -95,15 +98,25 @@ impl Loop<'_> {
     fn rhs(&self, t: f64, x: &State, active: &dyn Fn(usize) -> bool) -> (State, StageOut) {
         let r = self.trajectory.sample(t);
         let tau_d = self.disturbance.torque(t, active);
-        let (u, dxc, u_app, qdd) = match self.gamma {
-            Some(_) => {
+        let (u, dxc, u_app, qdd) = match (self.held, self.gamma) {
+            (Some(u), Some(_)) => {
+                let qdd = self.plant.acceleration(&x.q, &x.qd, &x.u_f, &tau_d);
+                (u, CtrlState::zeros(), x.u_f, qdd)
+            }
+            (Some(u), None) => (
+                u,
+                CtrlState::zeros(),
+                u,
+                self.plant.acceleration(&x.q, &x.qd, &u, &tau_d),
+            ),
+            (None, Some(_)) => {
                 // Behind the filter the motor sees the state u_f, so the true
                 // acceleration is known before the law runs (NOTES 4).
                 let qdd = self.plant.acceleration(&x.q, &x.qd, &x.u_f, &tau_d);
                 let (u, dxc) = self.law(t, x, &r, qdd);
                 (u, dxc, x.u_f, qdd)
             }
-            None => {
+            (None, None) => {
                 let (u, dxc) = self.law(t, x, &r, V3::zeros());
                 let qdd = self.plant.acceleration(&x.q, &x.qd, &u, &tau_d);
                 (u, dxc, u, qdd)
@@ -126,21 +139,26 @@ impl Loop<'_> {
 
     #[inline]
     fn law(&self, t: f64, x: &State, r: &RefSample, qdd: V3) -> (V3, CtrlState) {
+        self.law_at(t, x.q, x.qd, qdd, &x.xc, r)
+    }
+
+    #[inline]
+    fn law_at(&self, t: f64, q: V3, qd: V3, qdd: V3, xc: &CtrlState, r: &RefSample) -> (V3, CtrlState) {
         let ctx = Ctx {
             t,
-            q: x.q,
-            qd: x.qd,
+            q,
+            qd,
             r,
             qdd,
             nominal: self.nominal,
         };
         // Static dispatch so each law inlines into the loop.
         match self.controller {
-            ControllerSpec::PidSmc(c) => c.control(&ctx, &x.xc),
-            ControllerSpec::Ctc(c) => c.control(&ctx, &x.xc),
-            ControllerSpec::Smc(c) => c.control(&ctx, &x.xc),
-            ControllerSpec::Iosmc(c) => c.control(&ctx, &x.xc),
-            ControllerSpec::OpenLoop(c) => c.control(&ctx, &x.xc),
+            ControllerSpec::PidSmc(c) => c.control(&ctx, xc),
+            ControllerSpec::Ctc(c) => c.control(&ctx, xc),
+            ControllerSpec::Smc(c) => c.control(&ctx, xc),
+            ControllerSpec::Iosmc(c) => c.control(&ctx, xc),
+            ControllerSpec::OpenLoop(c) => c.control(&ctx, xc),
         }
     }
 }
@@ -168,6 +186,11 @@ pub struct SimOptions<'a> {
     /// Polled every few thousand steps; returning true stops the run with
     /// [`Error::Interrupted`].
     pub interrupt: Option<&'a (dyn Fn() -> bool + Sync)>,
+    /// Seed of the measurement noise (measured mode only).
+    pub seed: u64,
+    /// Noise stream: a sweep passes the sample's global index, so each
+    /// sample's noise is fixed by `(seed, index)` alone.
+    pub stream: u64,
 }
 
 impl SimOptions<'_> {
@@ -178,6 +201,8 @@ impl SimOptions<'_> {
             record_every: 0,
             check_stability: true,
             interrupt: None,
+            seed: 0,
+            stream: 0,
         }
     }
 }
@@ -316,7 +341,16 @@ fn run(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions, n_steps: u
         trajectory: &sc.trajectory,
         disturbance: &sc.disturbance,
         gamma: law.filter(),
+        held: None,
     };
+    let measured = sc.measurement.mode == Mode::Measured;
+    let sample_every = if measured {
+        on_grid("measurement.sample_time", sc.measurement.sample_time, dt)?.max(1)
+    } else {
+        1
+    };
+    let ts = sample_every as f64 * dt;
+    let mut sensor = measured.then(|| Sensor::new(&sc.measurement, ts, opts.seed, opts.stream));
     let mut n = 0usize;
     while n < n_steps {
         while phase + 1 < phases.len() && phases[phase + 1].0 <= n {
@@ -324,6 +358,16 @@ fn run(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions, n_steps: u
         }
         lp.plant = &phases[phase].1;
         let t = n as f64 * dt;
+        if let Some(sensor) = sensor.as_mut() {
+            if n % sample_every == 0 {
+                // Sample, run the law once, hold its output (ZOH).
+                let est = sensor.sample(&x.q);
+                let r = sc.trajectory.sample(t);
+                let (u, dxc) = lp.law_at(t, est.q, est.qd, est.qdd, &x.xc, &r);
+                x.xc += dxc * ts;
+                lp.held = Some(u);
+            }
+        }
         let active = |i: usize| n >= on_step[i];
         let (x_next, out) = rk4_step(|ts, xs: &State| lp.rhs(ts, xs, &active), t, &x, dt);
         bm.observe(n, &out.e, &out.u_app);

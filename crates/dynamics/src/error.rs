@@ -20,7 +20,7 @@ pub enum Error {
         allowed: String,
     },
     /// No parameter with this path exists.
-    #[error("unknown parameter {path:?}; known parameters: {known}")]
+    #[error("unknown parameter '{path}'; known parameters: {known}")]
     UnknownParameter {
         /// The path as given.
         path: String,
@@ -38,7 +38,7 @@ pub enum Error {
         got: String,
     },
     /// An option (non-numeric parameter) got an unknown value.
-    #[error("{path} = {value:?}: must be one of {allowed}")]
+    #[error("{path} = '{value}': must be one of {allowed}")]
     InvalidOption {
         /// Dotted parameter path.
         path: String,
@@ -76,7 +76,7 @@ pub enum Error {
         mode: String,
     },
     /// An unknown controller name.
-    #[error("unknown controller {name:?}; known controllers: {known}")]
+    #[error("controller: unknown controller '{name}'; known controllers: {known}")]
     UnknownController {
         /// The name given.
         name: String,

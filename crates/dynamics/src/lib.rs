@@ -14,6 +14,7 @@
 //! | [`scenario`] | the standard test: all of the above plus events | "Simulation tests" |
 //! | [`integrator`] | classic fixed-step RK4 | - |
 //! | [`closed_loop`] | the closed-loop right-hand side and the run loop | Fig. 1 |
+//! | [`measurement`] | noisy sampled measurement, differentiator, ZOH | Remark 3 |
 //! | [`metrics`] | IAE, ISV, max error, chattering | eqs 62-63 |
 //! | [`stability`] | the RK4 step-size bound of the stiffest mode | NOTES 3 |
 //! | [`sweep`] | parallel batches of parameter samples | - |
@@ -32,6 +33,7 @@ pub mod disturbance;
 pub mod error;
 pub mod filter;
 pub mod integrator;
+pub mod measurement;
 pub mod metrics;
 pub mod params;
 pub mod plant;

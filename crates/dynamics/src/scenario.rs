@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::actuator::Actuator;
 use crate::disturbance::Disturbance;
 use crate::error::{Error, Range, Result};
+use crate::measurement::{Measurement, Mode};
 use crate::params::{Params, Shape};
 use crate::plant::Plant;
 use crate::robot::{ModelVariant, Scara};
@@ -75,6 +76,9 @@ pub struct Scenario {
     pub t_final: f64,
     /// Start of the window for `max |e|`, s (5 s, as issue 3 reports).
     pub settle_time: f64,
+    /// Ideal (default) or measured mode.
+    #[serde(default)]
+    pub measurement: Measurement,
 }
 
 impl Default for Scenario {
@@ -95,6 +99,7 @@ impl Scenario {
             initial: Initial::default(),
             t_final: 10.0,
             settle_time: 5.0,
+            measurement: Measurement::default(),
         }
     }
 
@@ -147,6 +152,16 @@ impl Scenario {
         }
         for (i, &t) in self.disturbance.t_on.iter().enumerate() {
             on_grid(&format!("disturbance.t_on[{i}]"), t, dt)?;
+        }
+        if self.measurement.mode == Mode::Measured {
+            if self.measurement.sample_time < dt {
+                return Err(Error::InvalidValue {
+                    path: "measurement.sample_time".into(),
+                    value: self.measurement.sample_time,
+                    allowed: format!(">= dt = {dt}"),
+                });
+            }
+            on_grid("measurement.sample_time", self.measurement.sample_time, dt)?;
         }
         Ok(n)
     }
@@ -218,25 +233,50 @@ impl Params for Scenario {
             Shape::Scalar,
             std::slice::from_mut(&mut self.settle_time),
         );
+        let m = &mut self.measurement;
+        f("measurement.noise_std", shape3(3), &mut m.noise_std);
+        f(
+            "measurement.sample_time",
+            Shape::Scalar,
+            std::slice::from_mut(&mut m.sample_time),
+        );
+        f(
+            "measurement.bandwidth",
+            Shape::Scalar,
+            std::slice::from_mut(&mut m.bandwidth),
+        );
     }
 
     fn options(&self) -> Vec<(String, String, &'static [&'static str])> {
-        vec![(
-            "robot.variant".into(),
-            self.robot.variant.name().into(),
-            ModelVariant::NAMES,
-        )]
+        vec![
+            (
+                "robot.variant".into(),
+                self.robot.variant.name().into(),
+                ModelVariant::NAMES,
+            ),
+            (
+                "measurement.mode".into(),
+                self.measurement.mode.name().into(),
+                Mode::NAMES,
+            ),
+        ]
     }
 
     fn set_option(&mut self, path: &str, value: &str) -> Result<bool> {
-        if path != "robot.variant" {
-            return Ok(false);
-        }
-        self.robot.variant = ModelVariant::parse(value).ok_or_else(|| Error::InvalidOption {
+        let bad = |allowed: &[&str]| Error::InvalidOption {
             path: path.into(),
             value: value.into(),
-            allowed: ModelVariant::NAMES.join(", "),
-        })?;
+            allowed: allowed.join(", "),
+        };
+        match path {
+            "robot.variant" => {
+                self.robot.variant = ModelVariant::parse(value).ok_or_else(|| bad(ModelVariant::NAMES))?
+            }
+            "measurement.mode" => {
+                self.measurement.mode = Mode::parse(value).ok_or_else(|| bad(Mode::NAMES))?
+            }
+            _ => return Ok(false),
+        }
         Ok(true)
     }
 
@@ -283,7 +323,7 @@ impl Params for Scenario {
         Range::Finite.check_all("initial.qd", &self.initial.qd)?;
         Range::Positive.check_all("t_final", &[self.t_final])?;
         Range::NonNegative.check_all("metrics.settle_time", &[self.settle_time])?;
-        Ok(())
+        self.measurement.validate("measurement")
     }
 }
 

@@ -162,8 +162,20 @@ pub fn step_bound(sc: &Scenario, controller: &ControllerSpec) -> StepBound {
         (t, sc.trajectory.sample(t).q)
     }));
     let phases = sc.plant_phases();
+    // In measured mode the law runs in discrete time with a held output:
+    // RK4 then only integrates the plant and the filter, so only their
+    // own modes bound the step (the sampled loop's stability is physics).
+    let measured = sc.measurement.mode == crate::measurement::Mode::Measured;
     for (t, q) in points {
-        let gains = law.linear_gains(&nominal, &q);
+        let gains = if measured {
+            LinearGains {
+                kp: M3::zeros(),
+                kv: M3::zeros(),
+                ka: M3::zeros(),
+            }
+        } else {
+            law.linear_gains(&nominal, &q)
+        };
         for (phase, (_, plant)) in phases.iter().enumerate() {
             let a = jacobian(plant, &gains, gamma, &q);
             for lambda in eigenvalues(&a, gamma.is_some()) {

@@ -133,6 +133,23 @@ pub fn run_batch(
     check_stability: bool,
     interrupt: Option<&(dyn Fn() -> bool + Sync)>,
 ) -> Vec<Row> {
+    run_batch_seeded(base, controller, overrides, dt, check_stability, interrupt, 0, 0)
+}
+
+/// [`run_batch`] with the measurement-noise seed and the global index of
+/// the batch's first sample: sample `i` draws its noise from the stream
+/// `first_index + i` of `seed`, so the split into batches does not matter.
+#[allow(clippy::too_many_arguments)]
+pub fn run_batch_seeded(
+    base: &Scenario,
+    controller: &ControllerSpec,
+    overrides: &Overrides,
+    dt: f64,
+    check_stability: bool,
+    interrupt: Option<&(dyn Fn() -> bool + Sync)>,
+    seed: u64,
+    first_index: u64,
+) -> Vec<Row> {
     (0..overrides.n_samples())
         .into_par_iter()
         .map(|i| {
@@ -140,6 +157,8 @@ pub fn run_batch(
                 let mut opts = SimOptions::new(dt);
                 opts.interrupt = interrupt;
                 opts.check_stability = check_stability;
+                opts.seed = seed;
+                opts.stream = first_index + i as u64;
                 simulate(&sc, controller, &opts)
             });
             match res {

@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use dynamics::closed_loop::Status;
-use dynamics::sweep::{run_batch as core_run_batch, validate_batch, Overrides};
+use dynamics::sweep::{run_batch_seeded as core_run_batch, validate_batch, Overrides};
 use dynamics::Error;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::controllers::extract_controller;
-use crate::convert::to_f64_array;
+use crate::convert::{int_arg, real_arg, to_f64_array};
 use crate::errors::{to_py, IntoPy};
 use crate::scenario::PyScenario;
 
@@ -36,6 +36,11 @@ use crate::scenario::PyScenario;
 /// validate : bool
 ///     Check every sample (ranges, event grid, stability bound) before any
 ///     run and raise on the first invalid one (default True).
+/// seed : int
+///     Measurement-noise seed (measured mode); sample ``i`` uses the noise
+///     stream ``first_index + i``, so results do not depend on batching.
+/// first_index : int
+///     Global index of the first sample of this batch.
 ///
 /// Returns
 /// -------
@@ -44,7 +49,7 @@ use crate::scenario::PyScenario;
 ///     ``status`` list of "ok" / "diverged" / "invalid"; ``diverged_at``
 ///     (n,), NaN unless diverged; ``error`` list of messages or None.
 #[pyfunction]
-#[pyo3(signature = (scenario, controller, paths, columns, dt=1e-4, n_threads=None, validate=true))]
+#[pyo3(signature = (scenario, controller, paths, columns, dt=None, n_threads=None, validate=true, seed=None, first_index=0))]
 #[allow(clippy::too_many_arguments)]
 pub fn run_batch<'py>(
     py: Python<'py>,
@@ -52,11 +57,16 @@ pub fn run_batch<'py>(
     controller: &Bound<'py, PyAny>,
     paths: Vec<String>,
     columns: &Bound<'py, PyList>,
-    dt: f64,
-    n_threads: Option<i64>,
+    dt: Option<&Bound<'py, PyAny>>,
+    n_threads: Option<&Bound<'py, PyAny>>,
     validate: bool,
+    seed: Option<&Bound<'py, PyAny>>,
+    first_index: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let spec = extract_controller(controller)?;
+    let dt = dt.map(|d| real_arg(d, "dt")).transpose()?.unwrap_or(1e-4);
+    let n_threads = n_threads.map(|t| int_arg(t, "n_threads")).transpose()?;
+    let seed = crate::simulate::seed_arg(py, seed)?;
     let base = &scenario.inner;
     if columns.len() != paths.len() {
         return Err(to_py(
@@ -123,6 +133,8 @@ pub fn run_batch<'py>(
                         dt,
                         !validate,
                         Some(&interrupt),
+                        seed,
+                        first_index,
                     ))
                 })
             });

@@ -133,3 +133,39 @@ pub fn param_out<'py>(py: Python<'py>, data: &[f64], dims: &[usize]) -> PyResult
     let arr = numpy::PyArray1::from_slice(py, data);
     Ok(arr.reshape(dims.to_vec())?.into_any())
 }
+
+/// A real number argument, or a `ParameterTypeError` naming it.
+pub fn real_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
+    if obj.is_instance_of::<pyo3::types::PyBool>() || obj.is_instance_of::<pyo3::types::PyString>() {
+        return Err(type_error(
+            obj.py(),
+            name,
+            format!("{name}: expected a real number, got {}", describe(obj)),
+        ));
+    }
+    obj.extract::<f64>().map_err(|_| {
+        type_error(
+            obj.py(),
+            name,
+            format!("{name}: expected a real number, got {}", describe(obj)),
+        )
+    })
+}
+
+/// An integer argument, or a `ParameterTypeError` naming it.
+pub fn int_arg(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<i64> {
+    if obj.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(type_error(
+            obj.py(),
+            name,
+            format!("{name}: expected an integer, got {}", describe(obj)),
+        ));
+    }
+    obj.extract::<i64>().map_err(|_| {
+        type_error(
+            obj.py(),
+            name,
+            format!("{name}: expected an integer, got {}", describe(obj)),
+        )
+    })
+}

@@ -19,7 +19,7 @@ pub fn apply_mapping<P: Params>(py: Python<'_>, target: &mut P, values: &Bound<'
                 py,
                 "params",
                 format!(
-                    "parameter paths must be str, got {}",
+                    "params: parameter paths must be str, got {}",
                     key.repr().map(|r| r.to_string()).unwrap_or_default()
                 ),
             )

@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::controllers::extract_controller;
+use crate::convert::{int_arg, real_arg};
 use crate::errors::IntoPy;
 use crate::scenario::PyScenario;
 
@@ -103,20 +104,29 @@ impl PySimResult {
 ///     RK4 step, s (default 1e-4). Refused beyond the stability bound.
 /// record_every : int
 ///     Record the signals every this many steps (0: indices only).
+/// seed : int
+///     Seed of the measurement noise (measured mode only; default 0).
 ///
 /// Returns
 /// -------
 /// SimResult
 #[pyfunction]
-#[pyo3(signature = (scenario, controller, dt=1e-4, record_every=0))]
+#[pyo3(signature = (scenario, controller, dt=None, record_every=None, seed=None))]
 pub fn simulate(
     py: Python<'_>,
     scenario: &PyScenario,
     controller: &Bound<'_, PyAny>,
-    dt: f64,
-    record_every: i64,
+    dt: Option<&Bound<'_, PyAny>>,
+    record_every: Option<&Bound<'_, PyAny>>,
+    seed: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PySimResult> {
     let spec = extract_controller(controller)?;
+    let dt = dt.map(|d| real_arg(d, "dt")).transpose()?.unwrap_or(1e-4);
+    let record_every = record_every
+        .map(|k| int_arg(k, "record_every"))
+        .transpose()?
+        .unwrap_or(0);
+    let seed = seed_arg(py, seed)?;
     if record_every < 0 {
         return Err(crate::errors::to_py(
             py,
@@ -134,6 +144,7 @@ pub fn simulate(
             let mut opts = SimOptions::new(dt);
             opts.record_every = record_every as usize;
             opts.interrupt = Some(&interrupt);
+            opts.seed = seed;
             dynamics::simulate(sc, &spec, &opts)
         })
         .py_err(py)?;
@@ -172,4 +183,28 @@ pub fn max_stable_dt(py: Python<'_>, scenario: &PyScenario, controller: &Bound<'
     scenario.inner.validate().py_err(py)?;
     spec.validate().py_err(py)?;
     Ok(stability::step_bound(&scenario.inner, &spec).max_dt)
+}
+
+/// A seed argument: an integer in [0, 2^64).
+pub fn seed_arg(py: Python<'_>, seed: Option<&Bound<'_, PyAny>>) -> PyResult<u64> {
+    let Some(s) = seed else { return Ok(0) };
+    if s.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(crate::errors::type_error(
+            py,
+            "seed",
+            format!("seed: expected an integer, got {}", s.repr()?),
+        ));
+    }
+    if let Ok(v) = s.extract::<u64>() {
+        return Ok(v);
+    }
+    let v = int_arg(s, "seed")?; // an integer, but negative or too large
+    Err(crate::errors::to_py(
+        py,
+        dynamics::Error::InvalidValue {
+            path: "seed".into(),
+            value: v as f64,
+            allowed: "an integer in [0, 2**64)".into(),
+        },
+    ))
 }

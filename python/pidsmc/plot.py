@@ -1,0 +1,202 @@
+"""Plots of sweep tables (matplotlib).
+
+Both functions take the table :func:`pidsmc.sweep` returns and return a new
+:class:`matplotlib.figure.Figure`, built without pyplot (no global figure
+state; Jupyter displays it, ``fig.savefig(...)`` writes it).
+
+>>> fig = pidsmc.plot.robustness(df)               # doctest: +SKIP
+>>> fig.savefig("robustness.png", dpi=150)         # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+import pandas as pd
+
+from pidsmc.errors import ParameterError
+from pidsmc.paper import LABELS
+
+if TYPE_CHECKING:
+    from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure
+
+__all__ = ["grid", "robustness"]
+
+_METRIC_NAMES = {
+    "iae": "IAE",
+    "isv": "ISV",
+    "max_error": "max |e| after settling",
+    "chattering": "chattering",
+}
+
+
+def _controllers(df: pd.DataFrame, controllers: Sequence[str] | None) -> list[str]:
+    if "controller" not in df.columns:
+        raise ParameterError("df: no 'controller' column; pass a pidsmc.sweep table", "df")
+    present = list(dict.fromkeys(str(c) for c in df["controller"]))
+    if controllers is None:
+        return present
+    missing = [c for c in controllers if c not in present]
+    if missing:
+        raise ParameterError(
+            f"controllers: {missing} not in the table (it has {present})", "controllers"
+        )
+    return list(controllers)
+
+
+def _label(controller: str) -> str:
+    return LABELS.get(controller, controller)
+
+
+def robustness(
+    df: pd.DataFrame,
+    metric: str = "iae",
+    kind: Literal["box", "violin"] = "box",
+    *,
+    controllers: Sequence[str] | None = None,
+    log: bool = False,
+    title: str | None = None,
+) -> Figure:
+    """The distribution of a metric per controller, one panel per link.
+
+    Only runs with status ``"ok"`` enter the distributions; the number of
+    other runs (diverged, invalid, failed) of a controller is shown under
+    its name.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A :func:`pidsmc.sweep` table.
+    metric : {"iae", "isv", "max_error", "chattering"}
+        The metric family; panel ``j`` shows the column ``f"{metric}_{j}"``.
+    kind : {"box", "violin"}
+        Box plots (median, quartiles, 1.5 IQR whiskers, outliers) or
+        violins (kernel density with the median marked).
+    controllers : sequence of str, optional
+        Which controllers, in which order (default: all, in table order).
+    log : bool
+        Logarithmic value axis.
+    title : str, optional
+        Figure title (default: the metric and the number of samples).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Three axes, links 1, 2, 3.
+    """
+    if metric not in _METRIC_NAMES:
+        raise ParameterError(
+            f"metric = {metric!r}: expected one of {sorted(_METRIC_NAMES)}", "metric"
+        )
+    if kind not in ("box", "violin"):
+        raise ParameterError(f"kind = {kind!r}: expected 'box' or 'violin'", "kind")
+    from matplotlib.figure import Figure  # matplotlib is slow to import
+
+    names = _controllers(df, controllers)
+    ok = df["status"] == "ok"
+    fig = Figure(figsize=(4.0 * 3, 4.0), layout="constrained")
+    axes = fig.subplots(1, 3, sharey=False)
+    ticks = []
+    for name in names:
+        rows = df["controller"] == name
+        bad = int((rows & ~ok).sum())
+        ticks.append(_label(name) + (f"\n({bad} not ok)" if bad else ""))
+    positions = np.arange(1, len(names) + 1)
+    for j, ax in enumerate(axes, start=1):
+        col = f"{metric}_{j}"
+        data = [
+            df.loc[(df["controller"] == name) & ok, col].to_numpy(dtype=np.float64)
+            for name in names
+        ]
+        filled = [(p, d) for p, d in zip(positions, data, strict=True) if d.size]
+        if filled:
+            pos = [p for p, _ in filled]
+            vals = [d for _, d in filled]
+            if kind == "box":
+                ax.boxplot(vals, positions=pos, widths=0.6, showfliers=True)
+            else:
+                ax.violinplot(vals, positions=pos, widths=0.8, showmedians=True)
+        ax.set_xticks(positions, ticks)
+        ax.set_xlim(0.4, len(names) + 0.6)
+        ax.set_title(f"link {j}")
+        ax.set_ylabel(f"{_METRIC_NAMES[metric]} ({col})")
+        if log:
+            ax.set_yscale("log")
+        ax.grid(True, axis="y", alpha=0.3)
+    n = df["sample"].nunique() if "sample" in df.columns else len(df)
+    fig.suptitle(title if title is not None else f"{_METRIC_NAMES[metric]}: {n} samples")
+    return fig
+
+
+def grid(
+    df: pd.DataFrame,
+    x: str,
+    y: str,
+    metric: str = "iae_1",
+    *,
+    controllers: Sequence[str] | None = None,
+    agg: str = "median",
+    log: bool = False,
+) -> Figure:
+    """Heat map of a metric over a two-parameter grid, one panel per controller.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A :func:`pidsmc.sweep` table over a grid (:func:`pidsmc.sampling.grid`).
+    x, y : str
+        The two parameter columns (paths) spanning the grid.
+    metric : str
+        A column of ``df``: ``"iae_1"``, ``"max_error_3"``, ... Runs whose
+        status is not ``"ok"`` count as missing (blank cells).
+    controllers : sequence of str, optional
+        Which controllers (default: all, in table order).
+    agg : str
+        How to combine several runs in one cell (``"median"``, ``"mean"``,
+        ``"max"``...; a pandas aggregation name).
+    log : bool
+        Logarithmic colour scale.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes per controller plus one colour bar axes (shared scale).
+    """
+    for name in (x, y, metric):
+        if name not in df.columns:
+            raise ParameterError(f"{name!r} is not a column of the table", name)
+    from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.figure import Figure
+
+    names = _controllers(df, controllers)
+    values = df[metric].where(df["status"] == "ok")
+    data = df[[x, y, "controller"]].assign(_value=values.to_numpy(dtype=np.float64))
+    xs = np.sort(data[x].unique().astype(np.float64))
+    ys = np.sort(data[y].unique().astype(np.float64))
+    maps: list[np.ndarray[Any, np.dtype[np.float64]]] = []
+    for name in names:
+        sub = data[data["controller"] == name]
+        table = sub.pivot_table(index=y, columns=x, values="_value", aggfunc=agg, dropna=False)
+        table = table.reindex(index=ys, columns=xs)
+        maps.append(table.to_numpy(dtype=np.float64))
+    finite = np.concatenate([m[np.isfinite(m)] for m in maps]) if maps else np.empty(0)
+    norm: Normalize
+    if log:
+        pos = finite[finite > 0]
+        norm = LogNorm(*(pos.min(), pos.max()) if pos.size else (1.0, 10.0))
+    else:
+        norm = Normalize(*(finite.min(), finite.max()) if finite.size else (0.0, 1.0))
+    fig = Figure(figsize=(4.0 * len(names) + 1.0, 3.6), layout="constrained")
+    axes = fig.subplots(1, len(names), squeeze=False)[0]
+    mesh = None
+    for ax, name, z in zip(axes, names, maps, strict=True):
+        mesh = ax.pcolormesh(xs, ys, np.ma.masked_invalid(z), shading="nearest", norm=norm)
+        ax.set_title(_label(name))
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+    assert mesh is not None
+    fig.colorbar(mesh, ax=list(axes), label=metric)
+    return fig

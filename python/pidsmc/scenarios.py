@@ -1,0 +1,194 @@
+"""Named robustness cases of the paper, each a :class:`pidsmc.Scenario`.
+
+The paper claims robustness "under different cases of model uncertainty,
+load disturbance, payload variations, and external noise" but gives the
+numbers of only one experiment, the standard test (docs/model.md section 8).
+Each case below is the standard test with **one** thing changed, so that its
+effect can be read off against :func:`standard`. The changes are the
+project's choices (the paper gives none) and are stated in each docstring;
+they are not tuned to favour any controller.
+
+Every model-based controller (CTC, SMC, IOSMC) builds its model from the
+scenario's nominal parameters, ``robot.*`` and ``actuator.*``: the
+parameters before any event (docs/model.md section 8). A plant that differs
+from the nominal one from the start is therefore written as an event at
+``t = 0``. Events are cumulative: they *add* ``events.mass_delta`` to the
+masses and *set* the friction coefficients.
+
+>>> from pidsmc import scenarios
+>>> scenarios.names()
+('standard', 'model_uncertainty', 'load_disturbance', 'payload_variation')
+>>> sc = scenarios.get("load_disturbance")
+>>> float(sc.get("disturbance.scale"))
+2.0
+
+External noise is not a case yet: it needs the measured mode (noisy
+positions, estimated derivatives, sampled control), which the core does
+not have yet.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+
+import numpy as np
+
+from pidsmc._core import Scenario, paper_scenario
+from pidsmc.errors import ParameterError
+
+__all__ = [
+    "DESCRIPTIONS",
+    "get",
+    "load_disturbance",
+    "model_uncertainty",
+    "names",
+    "payload_variation",
+    "standard",
+]
+
+#: Relative error of the plant's masses against the nominal model (+20 %).
+MODEL_MASS_ERROR = 0.2
+#: Relative error of the plant's viscous coefficients (+20 %).
+MODEL_VISCOUS_ERROR = 0.2
+#: Relative error of the plant's Coulomb coefficients (-20 %).
+MODEL_COULOMB_ERROR = -0.2
+
+
+def standard() -> Scenario:
+    """The paper's standard test, :func:`pidsmc.paper_scenario`.
+
+    Disturbance ``3 sin t`` from 0, ``+5 sin 3t`` from 1.5 s, ``+4 sin 5t``
+    from 2 s on every joint; at 3 s every mass + 0.5 kg and friction set to
+    Coulomb 1.3, viscous 0.4; ``t_final = 10`` s (NOTES 7).
+
+    Returns
+    -------
+    Scenario
+    """
+    return paper_scenario()
+
+
+def model_uncertainty() -> Scenario:
+    """The standard test on a plant that differs from the controllers' model.
+
+    From ``t = 0`` the plant's masses are 20 % above the nominal ones
+    (``m = 1.2, 0.96, 0.6`` kg), its viscous coefficients 20 % above
+    (``v = 0.24``) and its Coulomb coefficients 20 % below (``p = 9.6``);
+    the controllers keep the nominal ``m = 1, 0.8, 0.5``, ``v = 0.2``,
+    ``p = 12``. The 3 s event of the standard test follows on top (masses
+    + 0.5 kg more, friction set to ``p = 1.3``, ``v = 0.4``).
+
+    The lengths, ``d33_coeff`` and the actuator constants are exact: an
+    event can change only the masses and the friction coefficients.
+
+    Returns
+    -------
+    Scenario
+        A scenario with two events, at 0 and 3 s.
+    """
+    base = paper_scenario()
+    p = base.params()
+    mass = np.asarray(p["robot.mass"], dtype=float)
+    viscous = np.asarray(p["robot.viscous"], dtype=float)
+    coulomb = np.asarray(p["robot.coulomb"], dtype=float)
+    time = np.atleast_1d(np.asarray(p["events.time"], dtype=float))
+    delta = np.atleast_2d(np.asarray(p["events.mass_delta"], dtype=float))
+    ev_visc = np.atleast_2d(np.asarray(p["events.viscous"], dtype=float))
+    ev_coul = np.atleast_2d(np.asarray(p["events.coulomb"], dtype=float))
+    first_delta = MODEL_MASS_ERROR * mass
+    first_viscous = (1.0 + MODEL_VISCOUS_ERROR) * viscous
+    first_coulomb = (1.0 + MODEL_COULOMB_ERROR) * coulomb
+    # The binding's with_params keeps the number of events fixed; the JSON
+    # form of a scenario accepts any number, and from_json validates it.
+    doc = json.loads(base.to_json())
+    doc["events"] = {
+        "time": [0.0, *time.tolist()],
+        "mass_delta": [*first_delta.tolist(), *delta.ravel().tolist()],
+        "viscous": [*first_viscous.tolist(), *ev_visc.ravel().tolist()],
+        "coulomb": [*first_coulomb.tolist(), *ev_coul.ravel().tolist()],
+    }
+    return Scenario.from_json(json.dumps(doc))
+
+
+def load_disturbance() -> Scenario:
+    """The standard test with the external disturbance doubled.
+
+    ``disturbance.scale = 2``: ``6 sin t``, ``+10 sin 3t`` from 1.5 s,
+    ``+8 sin 5t`` from 2 s, N m on every joint.
+
+    Returns
+    -------
+    Scenario
+    """
+    return paper_scenario().with_params({"disturbance.scale": 2.0})
+
+
+def payload_variation() -> Scenario:
+    """The standard test with a heavier payload picked up at 3 s.
+
+    At 3 s link 3 (the tip) gains 1.0 kg instead of 0.5 kg; links 1-2 gain
+    0.5 kg and the friction changes as in the standard test.
+
+    Returns
+    -------
+    Scenario
+    """
+    return paper_scenario().with_params({"events.mass_delta": [[0.5, 0.5, 1.0]]})
+
+
+#: Constructors of the named cases, in the order the report lists them.
+_CASES: dict[str, Callable[[], Scenario]] = {
+    "standard": standard,
+    "model_uncertainty": model_uncertainty,
+    "load_disturbance": load_disturbance,
+    "payload_variation": payload_variation,
+}
+
+#: One line per case, for tables.
+DESCRIPTIONS: dict[str, str] = {
+    "standard": "the paper's standard test (NOTES 7)",
+    "model_uncertainty": "plant masses +20 %, viscous +20 %, Coulomb -20 % from t = 0 "
+    "(controllers keep the nominal model), then the 3 s event",
+    "load_disturbance": "disturbance doubled (disturbance.scale = 2)",
+    "payload_variation": "at 3 s link 3 gains 1.0 kg instead of 0.5 kg",
+}
+
+
+def names() -> tuple[str, ...]:
+    """Names of the robustness cases, ``standard`` first.
+
+    Returns
+    -------
+    tuple of str
+    """
+    return tuple(_CASES)
+
+
+def get(name: str) -> Scenario:
+    """The scenario of a named case.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`names`.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    pidsmc.ParameterError
+        If no case has this name.
+    """
+    try:
+        make = _CASES[name]
+    except KeyError:
+        raise ParameterError(
+            f"unknown case {name!r}; the cases are {', '.join(names())}",
+            parameter="case",
+            value=name,
+            allowed=names(),
+        ) from None
+    return make()
