@@ -25,14 +25,17 @@ agree to its tolerance, so its difference is reported, not asserted.
 
 Times are medians over at least 3 runs (scipy: 1 run); numba's JIT compile
 time is reported separately. The table is printed and written, with the
-machine, versions and git commit, to ``benches/results.json``.
+machine, versions and git commit, to ``benches/results.json``. Outside a git
+checkout, set ``PIDSMC_BENCH_COMMIT`` to say which code was measured.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import gc
 import importlib
+import itertools
 import json
 import os
 import platform
@@ -41,6 +44,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -342,13 +346,28 @@ def numpy_batch(masses: F64, t_final: float, dt: float = DT) -> F64:
 
 
 def _numba_kernel() -> Callable[..., F64]:
-    """Compile (lazily) the numba kernel: prange over samples, scalar RK4 inside."""
+    """Compile (lazily) the numba kernel: prange over samples, scalar RK4 inside.
+
+    With ``shared`` false each sample evaluates the reference and the
+    disturbance at each of its stages (what pidsmc's core does per sample);
+    with ``shared`` true it reads them from the tables of
+    :func:`time_signals`, computed once for the whole batch.
+    """
     njit = numba.njit
     rhs = njit(inline="always")(derivative)
     ref_fn = njit(inline="always")(reference)
     dist_fn = njit(inline="always")(disturbance)
 
-    def kernel(masses: F64, n_steps: int, dt: float, on: Any, event: int) -> F64:
+    def kernel(
+        masses: F64,
+        n_steps: int,
+        dt: float,
+        on: Any,
+        event: int,
+        shared: bool,
+        ref_table: F64,
+        tau_table: F64,
+    ) -> F64:
         b = masses.shape[0]
         iae = np.empty((b, 3))
         for i in prange(b):
@@ -386,8 +405,15 @@ def _numba_kernel() -> Callable[..., F64]:
                         ts = t + h
                         for c in range(18):
                             xs[c] = x[c] + k[stage - 1, c] * h
-                    ref_fn(ts, ref)
-                    dist_fn(ts, n_active, tau)
+                    if shared:
+                        half = (stage + 1) // 2  # stage times t, t + dt/2, t + dt/2, t + dt
+                        for c in range(9):
+                            ref[c] = ref_table[2 * n + half, c]
+                        for c in range(3):
+                            tau[c] = tau_table[n, half]
+                    else:
+                        ref_fn(ts, ref)
+                        dist_fn(ts, n_active, tau)
                     rhs(xs, k[stage], ref, tau, m1, m2, m3, v, p)
                 for c in range(18):
                     x[c] = x[c] + (k[0, c] + k[1, c] * 2.0 + k[2, c] * 2.0 + k[3, c]) * (dt / 6.0)
@@ -399,59 +425,104 @@ def _numba_kernel() -> Callable[..., F64]:
     return compiled
 
 
-def numba_batch(kernel: Callable[..., F64], masses: F64, t_final: float, dt: float = DT) -> F64:
+def numba_batch(
+    kernel: Callable[..., F64], masses: F64, t_final: float, shared: bool, dt: float = DT
+) -> F64:
     n_steps = round(t_final / dt)
     on, event = schedule(n_steps, dt)
-    return kernel(masses, n_steps, dt, on, event)
+    if shared:
+        ref, tau = time_signals(n_steps, dt)
+    else:
+        ref, tau = np.empty((1, 9)), np.empty((1, 3))
+    return kernel(masses, n_steps, dt, on, event, shared, ref, tau)
 
 
 # --- (c) scipy solve_ivp ------------------------------------------------------
 
 
-def scipy_run(mass0: float, t_final: float, rtol: float, atol: float) -> tuple[F64, int]:
-    """Adaptive RK45, restarted at every discontinuity (switches, event); IAE (3,), nfev."""
+def scipy_run(mass0: float, t_final: float, rtol: float, atol: float) -> tuple[F64, int, int]:
+    """Adaptive RK45, restarted at every discontinuity (switches, event).
+
+    Returns IAE (3,), the number of right-hand-side evaluations and of
+    accepted steps.
+    """
     x = np.zeros(18)
     ref = np.empty(9)
     tau = np.empty(3)
     breaks = sorted({0.0, *DIST_T_ON.tolist(), EVENT_TIME, t_final})
     breaks = [b for b in breaks if b <= t_final]
     nfev = 0
-    for t0, t1 in zip(breaks[:-1], breaks[1:], strict=True):
+    n_steps = 0
+    for t0, t1 in itertools.pairwise(breaks):
         n_active = int(np.count_nonzero(DIST_T_ON <= t0))
         post = t0 >= EVENT_TIME
         dm = EVENT_MASS_DELTA if post else 0.0
         m1, m2, m3 = mass0 + dm, MASS[1] + dm, MASS[2] + dm
         v, p = (EVENT_VISCOUS, EVENT_COULOMB) if post else (VISCOUS, COULOMB)
 
-        def fun(
-            t: float, y: F64, n_active: int = n_active, m: tuple[float, ...] = (m1, m2, m3)
-        ) -> F64:
+        def fun(t: float, y: F64, n_active: int, m: tuple[float, ...], v: float, p: float) -> F64:
             out = np.empty(18)
             reference(t, ref)
             disturbance(t, n_active, tau)
-            derivative(y, out, ref, tau, m[0], m[1], m[2], v, p)
+            derivative(y.tolist(), out, ref, tau, m[0], m[1], m[2], v, p)
             return out
 
-        sol = solve_ivp(fun, (t0, t1), x, method="RK45", rtol=rtol, atol=atol)
+        sol = solve_ivp(
+            fun,
+            (t0, t1),
+            x,
+            method="RK45",
+            rtol=rtol,
+            atol=atol,
+            args=(n_active, (m1, m2, m3), v, p),
+        )
         if not sol.success:
             raise RuntimeError(f"solve_ivp failed on [{t0}, {t1}]: {sol.message}")
         x = sol.y[:, -1]
         nfev += int(sol.nfev)
-    return x[12:15].copy(), nfev
+        n_steps += sol.t.size - 1
+    return x[12:15].copy(), nfev, n_steps
 
 
 # --- measurement --------------------------------------------------------------
 
 
-def timed(fn: Callable[[], Any], repeats: int) -> tuple[list[float], Any]:
-    times = []
+def cpu_ticks() -> tuple[int, int] | None:
+    """(steal, total) jiffies of all CPUs from /proc/stat, if readable."""
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]
+    except OSError:
+        return None
+    ticks = [int(f) for f in fields]
+    return (ticks[7] if len(ticks) > 7 else 0), sum(ticks)
+
+
+@dataclass
+class Timing:
+    """Wall and process CPU times of the repeats, and the CPU time the
+    hypervisor stole from this VM meanwhile (a noisy-neighbour indicator)."""
+
+    wall: list[float]
+    cpu: list[float]
+    steal_fraction: float | None
+
+
+def timed(fn: Callable[[], Any], repeats: int) -> tuple[Timing, Any]:
+    wall, cpu = [], []
     result = None
+    before = cpu_ticks()
     for _ in range(repeats):
         gc.collect()
+        c0 = time.process_time()
         t0 = time.perf_counter()
         result = fn()
-        times.append(time.perf_counter() - t0)
-    return times, result
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    after = cpu_ticks()
+    steal = None
+    if before is not None and after is not None and after[1] > before[1]:
+        steal = (after[0] - before[0]) / (after[1] - before[1])
+    return Timing(wall, cpu, steal), result
 
 
 def machine() -> dict[str, Any]:
@@ -481,8 +552,11 @@ def machine() -> dict[str, Any]:
         "scipy": scipy.__version__,
         "numba": numba.__version__ if numba is not None else None,
         "pidsmc": pidsmc.__version__,
-        "git_commit": run("git", "-C", str(root), "rev-parse", "--short", "HEAD"),
-        "git_uncommitted_changes": status not in ("", "unknown"),
+        "git_commit": os.environ.get("PIDSMC_BENCH_COMMIT")
+        or run("git", "-C", str(root), "rev-parse", "--short", "HEAD"),
+        "git_uncommitted_changes": (
+            None if "PIDSMC_BENCH_COMMIT" in os.environ else status not in ("", "unknown")
+        ),
         "load_average_at_start": os.getloadavg(),
     }
 
@@ -521,7 +595,7 @@ class Bench:
         b: int,
         threads: int | str,
         t_final: float,
-        times: Sequence[float],
+        timing: Timing,
         iae: F64 | None,
         fixed_step: bool = True,
         **extra: Any,
@@ -532,7 +606,8 @@ class Bench:
             want = self.pidsmc_iae(b, t_final)
             rel = float(np.max(np.abs(np.asarray(iae).reshape(want.shape) - want) / np.abs(want)))
         agrees = rel is not None and rel <= AGREEMENT
-        med = statistics.median(times)
+        med = statistics.median(timing.wall)
+        cpu_med = statistics.median(timing.cpu)
         row: dict[str, Any] = {
             "implementation": name,
             "batch": b,
@@ -540,20 +615,28 @@ class Bench:
             "t_final_s": t_final,
             "dt_s": DT,
             "steps": n_steps,
-            "runs": len(times),
-            "times_s": list(times),
+            "runs": len(timing.wall),
+            "times_s": timing.wall,
+            "cpu_times_s": timing.cpu,
+            "steal_fraction": timing.steal_fraction,
             "iae_max_rel_diff": rel,
             "agrees_1e-9": agrees if fixed_step else None,
+            "load_average_1min_after": os.getloadavg()[0],
             **extra,
         }
         if fixed_step and not agrees:
             self.failures.append(f"{name} B={b}: IAE differs from pidsmc by {rel} (> {AGREEMENT})")
-            row.update(median_s=None, ns_per_sim_step=None, sims_per_s=None)
+            row.update(
+                median_s=None, ns_per_sim_step=None, sims_per_s=None, cpu_ns_per_sim_step=None
+            )
         else:
+            # cpu_ns: process CPU time (all threads) per sim-step; on one
+            # thread it is less sensitive than wall time to other processes.
             row.update(
                 median_s=med,
                 ns_per_sim_step=med / (b * n_steps) * 1e9,
                 sims_per_s=b / med,
+                cpu_ns_per_sim_step=cpu_med / (b * n_steps) * 1e9,
             )
         self.rows.append(row)
         print(format_row(row), flush=True)
@@ -562,7 +645,8 @@ class Bench:
 
 HEADER = (
     f"{'implementation':<26} {'B':>5} {'threads':>7} {'t_f':>5} {'runs':>4} "
-    f"{'median s':>10} {'ns/sim-step':>12} {'sims/s':>10} {'IAE rel diff':>13}"
+    f"{'median s':>10} {'ns/sim-step':>12} {'sims/s':>10} {'IAE rel diff':>13} "
+    f"{'cpu ns':>10} {'steal':>5} {'load':>5}"
 )
 
 
@@ -576,11 +660,14 @@ def format_row(r: dict[str, Any]) -> str:
     return (
         f"{r['implementation']:<26} {r['batch']:>5} {r['threads']!s:>7} {r['t_final_s']:>5g} "
         f"{r['runs']:>4} {num(r['median_s'], '.4f'):>10} {num(r['ns_per_sim_step'], '.1f'):>12} "
-        f"{num(r['sims_per_s'], '.2f'):>10} {rel:>13}"
+        f"{num(r['sims_per_s'], '.2f'):>10} {rel:>13} {num(r['cpu_ns_per_sim_step'], '.1f'):>10} "
+        f"{num(r['steal_fraction'], '.2f'):>5} {r['load_average_1min_after']:>5.2f}"
     )
 
 
-def find(rows: list[dict[str, Any]], name: str, b: int, threads: int | str) -> dict[str, Any] | None:
+def find(
+    rows: list[dict[str, Any]], name: str, b: int, threads: int | str
+) -> dict[str, Any] | None:
     for r in rows:
         if r["implementation"] == name and r["batch"] == b and r["threads"] == threads:
             return r
@@ -597,34 +684,34 @@ def targets(rows: list[dict[str, Any]], big: int, ncpu: int) -> list[dict[str, A
     def ratio(a: float | None, b: float | None) -> float | None:
         return None if a is None or b is None else a / b
 
+    def target(text: str, measured: float | None, goal: float, at_most: bool = False) -> Any:
+        met = None if measured is None else (measured <= goal if at_most else measured >= goal)
+        return {"target": text, "measured": measured, "goal": goal, "met": met}
+
     one = ns("pidsmc batch", big, 1)
-    allc = ns("pidsmc batch", big, ncpu)
-    out = [
-        {
-            "target": f"pidsmc batch B={big}, 1 thread: ns per sim-step <= 100",
-            "measured": one,
-            "goal": 100.0,
-            "met": None if one is None else one <= 100.0,
-        },
-        {
-            "target": f"pidsmc vs numba, B={big}, 1 thread: speed-up >= 3",
-            "measured": ratio(ns("numba prange", big, 1), one),
-            "goal": 3.0,
-        },
-        {
-            "target": f"pidsmc batch B={big}: all {ncpu} cores vs 1 thread >= 1.8",
-            "measured": ratio(one, allc),
-            "goal": 1.8,
-        },
-        {
-            "target": "pidsmc.simulate vs numpy batched B=1 (per sim-step): >= 1000",
-            "measured": ratio(ns("numpy batched", 1, 1), ns("pidsmc simulate", 1, 1)),
-            "goal": 1000.0,
-        },
+    return [
+        target(f"pidsmc batch B={big}, 1 thread: ns per sim-step <= 100", one, 100.0, True),
+        target(
+            f"pidsmc batch vs numba prange, B={big}, 1 thread: speed-up >= 3",
+            ratio(ns("numba prange", big, 1), one),
+            3.0,
+        ),
+        target(
+            f"pidsmc batch vs numba prange with shared signals, B={big}, 1 thread (>= 3)",
+            ratio(ns("numba prange, shared signals", big, 1), one),
+            3.0,
+        ),
+        target(
+            f"pidsmc batch B={big}: all {ncpu} cores vs 1 thread >= 1.8",
+            ratio(one, ns("pidsmc batch", big, ncpu)),
+            1.8,
+        ),
+        target(
+            "pidsmc.simulate vs numpy batched B=1, per sim-step: >= 1000",
+            ratio(ns("numpy batched", 1, 1), ns("pidsmc simulate", 1, 1)),
+            1000.0,
+        ),
     ]
-    for t in out[1:]:
-        t["met"] = None if t["measured"] is None else t["measured"] >= t["goal"]
-    return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -642,6 +729,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # numpy beyond B = 1 is run on a shorter horizon (its cost per step does
     # not depend on the horizon); B = 1 is run on the full one.
     t_numpy_wide = 0.2 if quick else 1.0
+    t_scipy = 0.002 if quick else 0.02
     repeats = 3 if quick else 5
     batches = (64, 256) if quick else (64, 1024)
     big = batches[-1]
@@ -664,30 +752,33 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     # pidsmc, one simulation through the Python API.
     sc_full = bench.scenario(t_full)
-    times, res = timed(lambda: pidsmc.simulate(sc_full, "pid_smc", dt=DT), repeats)
-    bench.add("pidsmc simulate", 1, 1, t_full, times, np.asarray(res.iae)[None, :])
+    timing, res = timed(functools.partial(pidsmc.simulate, sc_full, "pid_smc", dt=DT), repeats)
+    bench.add("pidsmc simulate", 1, 1, t_full, timing, np.asarray(res.iae)[None, :])
 
     # pidsmc batches, 1 thread and all cores (validation and step bound included).
     for b in batches:
         m = bench.masses(b)
         for threads in (1, ncpu):
-            times, out = timed(
-                lambda m=m, threads=threads: _core.run_batch(
-                    sc_full, "pid_smc", ["robot.mass[0]"], [m], DT, n_threads=threads
-                ),
-                3,
+            run = functools.partial(
+                _core.run_batch, sc_full, "pid_smc", ["robot.mass[0]"], [m], DT, n_threads=threads
             )
-            bench.add("pidsmc batch", b, threads, t_full, times, np.asarray(out["iae"]))
+            timing, out = timed(run, 3)
+            bench.add("pidsmc batch", b, threads, t_full, timing, np.asarray(out["iae"]))
     b = batches[0]
-    times, out = timed(
-        lambda: _core.run_batch(
-            sc_full, "pid_smc", ["robot.mass[0]"], [bench.masses(b)], DT, n_threads=1, validate=False
-        ),
-        3,
+    run = functools.partial(
+        _core.run_batch,
+        sc_full,
+        "pid_smc",
+        ["robot.mass[0]"],
+        [bench.masses(b)],
+        DT,
+        n_threads=1,
+        validate=False,
     )
-    bench.add("pidsmc batch, no check", b, 1, t_full, times, np.asarray(out["iae"]))
+    timing, out = timed(run, 3)
+    bench.add("pidsmc batch, no check", b, 1, t_full, timing, np.asarray(out["iae"]))
 
-    # (b) numba.
+    # (b) numba: compile once (timed apart), then per-sample and shared signals.
     compile_s = None
     if numba is None:
         notes.append("numba is not installed: its rows are skipped (pip install numba)")
@@ -695,42 +786,58 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         t0 = time.perf_counter()
         kernel = _numba_kernel()
-        numba_batch(kernel, np.array([1.0, 1.0]), DT, DT)
+        numba_batch(kernel, np.array([1.0, 1.0]), DT, shared=False)
         compile_s = time.perf_counter() - t0
-        for b in batches:
+        variants = [("numba prange", False, b) for b in batches]
+        variants.append(("numba prange, shared signals", True, big))
+        for name, shared, b in variants:
             m = bench.masses(b)
             for threads in (1, ncpu):
                 numba.set_num_threads(threads)
-                times, iae = timed(lambda m=m: numba_batch(kernel, m, t_full), 3)
-                bench.add("numba prange", b, threads, t_full, times, iae)
+                timing, iae = timed(functools.partial(numba_batch, kernel, m, t_full, shared), 3)
+                bench.add(name, b, threads, t_full, timing, iae)
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
 
     # (a) numpy batched: B = 1 on the full horizon, wider batches shorter.
-    for b, tf in [(1, t_full), (batches[0], t_numpy_wide), (batches[-1], t_numpy_wide)]:
+    for b, tf in [(1, t_full), (batches[0], t_numpy_wide), (big, t_numpy_wide)]:
         m = bench.masses(b)
-        times, iae = timed(lambda m=m, tf=tf: numpy_batch(m, tf), 3)
-        bench.add("numpy batched", b, 1, tf, times, iae)
+        timing, iae = timed(functools.partial(numpy_batch, m, tf), 3)
+        bench.add("numpy batched", b, 1, tf, timing, iae)
 
-    # (c) scipy, one run.
-    rtol, atol = 1e-6, 1e-9
-    times, (iae, nfev) = timed(lambda: scipy_run(MASS[0], t_full, rtol, atol), 1)
+    # (c) scipy, one run at its default tolerances, on a short horizon.
+    rtol, atol = 1e-3, 1e-6
+    timing, (iae, nfev, accepted) = timed(
+        functools.partial(scipy_run, MASS[0], t_scipy, rtol, atol), 1
+    )
     bench.add(
         "scipy solve_ivp RK45",
         1,
         1,
-        t_full,
-        times,
+        t_scipy,
+        timing,
         iae[None, :],
         fixed_step=False,
         rtol=rtol,
         atol=atol,
         nfev=nfev,
+        accepted_steps=accepted,
+        mean_step_s=t_scipy / accepted,
     )
     notes.append(
-        "solve_ivp is adaptive (RK45, restarted at each disturbance switch and at the event): "
-        "its IAE agrees with the fixed-step dt = 1e-4 solution only to about its tolerance, "
-        "not to 1e-9, and its cost per step is not comparable; ns/sim-step is per fixed step "
-        "of dt = 1e-4 for the same horizon."
+        f"solve_ivp (RK45 at its default rtol = {rtol:g}, atol = {atol:g}, restarted at each "
+        "disturbance switch and at the event) is adaptive: its IAE agrees with the fixed-step "
+        "dt = 1e-4 solution only to about its tolerance, not to 1e-9. The sliding mode "
+        f"(sgn(S) in the law) makes its steps collapse: {accepted} accepted steps and {nfev} "
+        f"evaluations for the first {t_scipy:g} s (mean step {t_scipy / accepted:.2e} s), "
+        "so only this short horizon is run; its ns/sim-step counts fixed steps of dt = 1e-4 "
+        "over the same horizon."
+    )
+    notes.append(
+        "numpy beyond B = 1 runs a shorter horizon; its cost per step does not depend on it."
+    )
+    notes.append(
+        "pidsmc batch rows include the per-sample validation and step-size bound "
+        "(validate=True, the default); the 'no check' row shows the run alone."
     )
 
     tg = targets(bench.rows, big, ncpu)

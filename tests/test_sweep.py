@@ -71,14 +71,29 @@ def test_table_columns_and_values_equal_simulate() -> None:
             np.testing.assert_array_equal(got, getattr(r, m), err_msg=m)
 
 
-def test_bit_identical_across_threads_and_chunks() -> None:
-    samples = _samples(20, seed=1)
-    kw: dict[str, Any] = {"controllers": TWO, "progress": False, "validate": False}
-    ref = pidsmc.sweep(SC, samples, n_threads=1, chunk_size=7, **kw)
-    pd.testing.assert_frame_equal(
-        ref, pidsmc.sweep(SC, samples, n_threads=2, chunk_size=1000, **kw)
-    )
-    pd.testing.assert_frame_equal(ref, pidsmc.sweep(SC, samples, n_threads=2, chunk_size=7, **kw))
+@pytest.mark.parametrize("sc", [SC, NOISY], ids=["ideal", "measured"])
+def test_bit_identical_across_threads_and_chunks(sc: pidsmc.Scenario) -> None:
+    samples = _samples(15, seed=1)
+    kw: dict[str, Any] = {"controllers": TWO, "progress": False, "validate": False, "seed": 5}
+    ref = pidsmc.sweep(sc, samples, n_threads=1, chunk_size=7, **kw)
+    for n_threads, chunk_size in [(2, 1000), (2, 7), (1, 3)]:
+        got = pidsmc.sweep(sc, samples, n_threads=n_threads, chunk_size=chunk_size, **kw)
+        pd.testing.assert_frame_equal(got, ref)
+
+
+def test_seed_keys_the_measurement_noise() -> None:
+    samples = pd.DataFrame({"robot.mass[0]": [1.0, 1.0, 1.0]})
+    kw: dict[str, Any] = {"controllers": ["pid_smc"], "progress": False}
+    a = pidsmc.sweep(NOISY, samples, seed=1, **kw)
+    b = pidsmc.sweep(NOISY, samples, seed=2, **kw)
+    # Same parameters, but each sample has its own noise stream (seed, index).
+    assert a["iae_1"].nunique() == 3
+    assert not np.array_equal(a["iae_1"], b["iae_1"])
+    # Sample 0 of a sweep draws the stream simulate uses.
+    r = pidsmc.simulate(NOISY.with_params({"robot.mass[0]": 1.0}), "pid_smc", seed=1)
+    np.testing.assert_array_equal(a[["iae_1", "iae_2", "iae_3"]].to_numpy()[0], r.iae)
+    ideal = pidsmc.sweep(SC, samples, seed=1, **kw)
+    assert ideal["iae_1"].nunique() == 1
 
 
 def test_sample_is_position_and_whole_array_paths() -> None:
@@ -207,7 +222,8 @@ def test_ctrl_c_returns_finished_chunks_and_resumes(tmp_path: Path) -> None:
 
     def fire() -> None:
         deadline = time.monotonic() + 60
-        while not _parts(out) and time.monotonic() < deadline:
+        # Two parts: the first is then surely in the table too.
+        while len(_parts(out)) < 2 and time.monotonic() < deadline:
             time.sleep(0.001)
         armed.set()
         fired.append(time.perf_counter())
@@ -230,6 +246,25 @@ def test_ctrl_c_returns_finished_chunks_and_resumes(tmp_path: Path) -> None:
     assert set(partial["sample"]) <= on_disk
     ref = pidsmc.sweep(SC, samples, **kw)
     pd.testing.assert_frame_equal(pidsmc.sweep(SC, samples, out=out, **kw), ref)
+
+
+def test_ctrl_c_during_validation_is_delivered_after_the_block() -> None:
+    from pidsmc.sweep import _DeferredSigint
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt), _DeferredSigint() as sigint:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here, and only records
+            assert sigint.hit
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def test_empty_samples_give_an_empty_table() -> None:
+    df = pidsmc.sweep(SC, {"robot.mass[0]": np.empty(0)}, controllers=TWO, progress=False)
+    assert len(df) == 0 and "iae_1" in df.columns and df.attrs["complete"] is True
 
 
 def test_manifest_mismatch_is_an_error(tmp_path: Path) -> None:

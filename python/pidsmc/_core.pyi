@@ -20,6 +20,7 @@ __all__ = [
     "paper_scenario",
     "run_batch",
     "simulate",
+    "validate_batch",
 ]
 
 _F64 = npt.NDArray[np.float64]
@@ -211,5 +212,14 @@ def run_batch(
     validate: bool = True,
     seed: int | None = None,
     first_index: int = 0,
+    check_stability: bool = True,
 ) -> dict[str, Any]: ...
+def validate_batch(
+    scenario: Scenario,
+    controller: str | _Controller,
+    paths: list[str],
+    columns: list[_ArrayLike],
+    dt: float | None = None,
+    n_threads: int | None = None,
+) -> None: ...
 def _controller_from_json(text: str) -> _Controller: ...

@@ -12,106 +12,10 @@ runner and returns one row of metrics per (controller, sample).
 >>> df.shape[0], list(df.status.unique())
 (16, ['ok'])
 
-How a sweep runs
-----------------
-1. **Validation, before any run.** In Python: the controllers, ``dt``,
-   the paths (each must exist), the column lengths and shapes, and
-   finiteness. Then (``validate=True``, the default) the core's own checks
-   of every sample for every controller, in parallel: value ranges (a
-   negative mass, say), the event grid (``t_final``, ``events.time``,
-   ``disturbance.t_on`` multiples of ``dt``) and ``dt`` against the
-   sample's RK4 stability bound. The first invalid sample raises a
-   :class:`pidsmc.ParameterError` subclass whose ``parameter`` is the path
-   (``"dt"`` for the stability bound), whose ``sample`` is the sample's
-   position in ``samples`` and whose message names both (and the
-   controller); nothing has run and nothing is written. This pass costs
-   what the batch runner's own validation costs (the stability bound:
-   about 2-3 ms of CPU per sample and controller, some 2 % of a 10 s
-   horizon, but comparable to a 0.1 s one), so it is paid twice;
-   ``validate=False`` skips it: the same errors are then raised by the
-   chunk holding the first bad sample, once the chunks before it have run
-   (and are kept with ``out=``).
-2. **Chunks.** Samples are cut into chunks of ``chunk_size`` (default
-   ``clamp(ceil(n / 100), 64, 4096)``); each (chunk, controller) pair is one
-   call of the Rust batch runner (``pidsmc._core.run_batch``: rayon, GIL
-   released), chunk-major so a partial result covers every controller. A
-   tqdm bar counts runs (samples x controllers).
-3. **The table.** Rows sorted by controller (in the order given) then
-   sample: ``sample`` (position in ``samples``), ``controller`` (label),
-   the sample columns, ``iae_1..3``, ``isv_1..3``, ``max_error_1..3``,
-   ``chattering_1..3``, ``status`` (``"ok"``, ``"diverged"``,
-   ``"invalid"``, or ``"failed"`` for a chunk whose task raised),
-   ``diverged_at`` (s, NaN unless diverged) and ``error`` (message or
-   missing). Results depend only on the inputs, never on ``n_threads``,
-   ``chunk_size`` or the executor.
-
-Ctrl-C
-------
-Ctrl-C stops a sweep within about a second (the Rust runner polls for it
-every 20 ms): ``sweep`` then returns the rows of the chunks that finished,
-warns with :class:`SweepWarning`, and sets ``df.attrs["complete"] = False``
-(``True`` otherwise). With ``out=`` those chunks are already on disk and
-calling the same sweep again resumes. A Ctrl-C during validation simply
-raises :class:`KeyboardInterrupt` (nothing has run).
-
-Results on disk, resume
------------------------
-With ``out="runs.parquet"``, ``out`` is a directory holding a Parquet
-dataset: one file ``part-CC-KKKKKK.parquet`` per finished (controller CC,
-chunk KKKKKK), each written to a hidden temporary file and renamed into
-place (atomic: a killed process never leaves a half-written part), plus
-``_manifest.json`` (the base scenario as JSON, the controllers, paths,
-sample shapes, ``n``, ``chunk_size``, ``dt``, ``seed``, the pidsmc
-version and a SHA-256 of the samples). The leading underscore makes
-pyarrow skip it, so ``pandas.read_parquet("runs.parquet")`` reads the runs
-(parameter columns as ``float64``). Calling the same sweep again with the
-same ``out`` resumes: finished parts are read back, only the missing ones
-run, and the table equals that of an uninterrupted run, with no sample lost
-or duplicated, even after ``kill -9``. A manifest that does not match the
-call (other samples, scenario, controllers, ``dt``, ``seed``, ``chunk_size``
-or pidsmc version) raises :class:`SweepError`. Chunks whose task failed are
-not written, so a rerun retries them. Two processes must not write the same
-``out`` at once.
-
-Executors and clusters
-----------------------
-``executor=`` takes any :class:`concurrent.futures.Executor`. Each
-(chunk, controller) pair becomes one task, :func:`run_chunk` applied to a
-picklable :class:`ChunkTask` (scenario JSON, controller, paths, column
-arrays, ``dt``, ``n_threads``, ``seed``, first sample index), which runs the
-Rust batch runner on the worker's cores (``n_threads`` per task, default
-all). Validation, Parquet writes and the table stay in the calling process.
-A task that raises, or a worker that runs another pidsmc version, becomes a
-recorded per-chunk failure: rows with status ``"failed"`` and the message
-in ``error``, plus a :class:`SweepWarning`, never a silently partial table.
-The executor belongs to the caller, which shuts it down.
-
-On a Dask cluster (``pip install "dask[distributed]"``; every worker needs
-the same pidsmc version installed)::
-
-    from distributed import Client
-    client = Client("tcp://scheduler:8786")   # dask scheduler address
-    df = pidsmc.sweep(sc, samples, executor=client.get_executor(),
-                      n_threads=None, out="runs.parquet")
-
-Give each worker process all the cores of its machine
-(``dask worker tcp://scheduler:8786 --nworkers 1 --nthreads 1``) and let
-``n_threads=None`` use them all, or run several worker processes and set
-``n_threads`` to the cores of each. On one machine,
-``concurrent.futures.ProcessPoolExecutor`` works the same way.
-
-Randomness
-----------
-The only random input of a run is the measurement noise of the measured
-mode (``measurement.mode = "measured"`` with ``measurement.noise_std``
-> 0; the default ideal mode has none). The core draws it from ChaCha8
-keyed by ``(seed, global sample index)``: ``seed`` is passed to every task
-with the global index of the task's first sample, so a sweep is
-bit-identical whatever the thread count, chunk size, executor or machine,
-and a resumed sweep continues the same streams (``seed`` is in the
-manifest). Sample ``i`` of a sweep uses stream ``i``, whereas
-:func:`pidsmc.simulate` uses stream 0. The samples themselves come from
-the samplers' own seeds (:mod:`pidsmc.sampling`).
+The notes on validation, chunks, Ctrl-C, results on disk and resume,
+executors and clusters, and randomness are in the docstring of
+:func:`sweep` (``help(pidsmc.sweep)``; ``pidsmc.sweep`` is the function,
+this module is ``sys.modules["pidsmc.sweep"]``).
 """
 
 from __future__ import annotations
@@ -141,6 +45,7 @@ from pidsmc.errors import (
     ParameterTypeError,
     PidsmcError,
     ShapeError,
+    StepSizeError,
 )
 
 if TYPE_CHECKING:
@@ -222,6 +127,9 @@ class ChunkTask:
     n_threads: int | None
     seed: int
     start: int
+    #: True if the samples were validated up front (``sweep(validate=True)``),
+    #: so the chunk skips the per-sample checks instead of paying them twice.
+    prevalidated: bool = False
 
 
 def run_chunk(task: ChunkTask) -> dict[str, Any]:
@@ -251,7 +159,8 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
         list(task.columns),
         dt=task.dt,
         n_threads=task.n_threads,
-        validate=True,
+        validate=not task.prevalidated,
+        check_stability=not task.prevalidated,
         seed=task.seed,
         first_index=task.start,
     )
@@ -451,7 +360,7 @@ def _samples(sc: Scenario, samples: pd.DataFrame | Mapping[str, npt.ArrayLike]) 
                     path,
                     allowed=f"shape {shape} per sample",
                 )
-        bad = ~np.isfinite(col.reshape(col.shape[0], -1)).all(axis=1)
+        bad = ~np.isfinite(col.reshape(col.shape[0], max(1, size))).all(axis=1)
         if bad.any():
             i = int(np.argmax(bad))
             raise ParameterError(
@@ -510,9 +419,8 @@ class _DeferredSigint:
 
     def __enter__(self) -> _DeferredSigint:
         self.hit = False
-        self.old: Any = None
-        if threading.current_thread() is threading.main_thread():
-            self.old = signal.signal(signal.SIGINT, self._record)
+        self.installed = threading.current_thread() is threading.main_thread()
+        self.old: Any = signal.signal(signal.SIGINT, self._record) if self.installed else None
         return self
 
     def _record(self, signum: int, frame: Any) -> None:
@@ -523,14 +431,19 @@ class _DeferredSigint:
             self.hit = False
             if callable(self.old):
                 self.old(signal.SIGINT, None)
-            elif self.old == signal.SIG_DFL:
+            elif self.old != signal.SIG_IGN:
                 raise KeyboardInterrupt
 
     def __exit__(self, *exc: object) -> None:
-        if self.old is not None:
-            signal.signal(signal.SIGINT, self.old)
+        if self.installed:
+            signal.signal(signal.SIGINT, self.old if self.old is not None else signal.SIG_DFL)
         if exc[0] is None:
             self.check()
+
+
+def _label_if_step(exc: PidsmcError, ctrl: _Controller) -> str | None:
+    # Only the stability bound depends on the controller.
+    return ctrl.label if isinstance(exc, StepSizeError) else None
 
 
 def _validate(
@@ -545,12 +458,9 @@ def _validate(
 ) -> None:
     """The core's own checks on every pending sample, in parallel, before any run.
 
-    ``run_batch`` checks every sample of a batch (ranges, event grid, each
-    sample's stability bound) before it runs any, and raises for the
-    lowest invalid index. Each block is sent with one extra, invalid
-    sentinel sample (NaN) after the real ones, so the call always stops
-    after validation: an error at the sentinel's index means every real
-    sample passed; an earlier index names the first bad one.
+    ``_core.validate_batch`` checks every sample of a block (ranges, event
+    grid, each sample's stability bound) in parallel and raises for the
+    lowest invalid index, which is mapped back to the global sample index.
     """
     todo = [
         np.concatenate([np.arange(a, b) for (a, b), p in zip(bounds, pend, strict=True) if p])
@@ -573,26 +483,13 @@ def _validate(
             for first in range(0, len(idx), _VALIDATE_BLOCK):
                 sel = idx[first : first + _VALIDATE_BLOCK]
                 cols = [c[sel] for c in s.columns]
-                sentinel = [c[:1].copy() for c in cols]
-                sentinel[0][...] = np.nan
                 try:
-                    _core.run_batch(
-                        sc,
-                        ctrl.obj,
-                        s.paths,
-                        [np.concatenate([c, z]) for c, z in zip(cols, sentinel, strict=True)],
-                        dt=dt,
-                        n_threads=n_threads,
-                        validate=True,
-                    )
+                    _core.validate_batch(sc, ctrl.obj, s.paths, cols, dt=dt, n_threads=n_threads)
                 except ParameterError as exc:
                     bad = exc.__dict__.get("sample")
-                    if bad != len(sel):
-                        if not isinstance(bad, int):
-                            raise
-                        raise _with_sample(exc, int(sel[bad]), ctrl.label) from None
-                else:  # pragma: no cover - the core always rejects NaN
-                    raise SweepError("the core accepted the NaN validation sentinel")
+                    if not isinstance(bad, int):
+                        raise
+                    raise _with_sample(exc, int(sel[bad]), _label_if_step(exc, ctrl)) from None
                 sigint.check()
                 bar.update(len(sel))
 
@@ -818,9 +715,6 @@ def sweep(
 ) -> pd.DataFrame:
     """Run every sample under every controller; one row of metrics per run.
 
-    See the module notes for validation, chunking, Ctrl-C, ``out=`` and
-    resume, executors and randomness.
-
     Parameters
     ----------
     sc : Scenario
@@ -838,7 +732,7 @@ def sweep(
         RK4 step, s (default 1e-4).
     seed : int
         Measurement-noise seed: sample ``i`` draws from the stream
-        ``(seed, i)`` (only the measured mode has noise; see the module
+        ``(seed, i)`` (only the measured mode has noise; see the
         notes).
     progress : bool
         Show a tqdm progress bar over the runs (default True).
@@ -857,7 +751,7 @@ def sweep(
     validate : bool
         Run the core's checks of every sample (ranges, event grid,
         stability bound) before any run (default True); False leaves them
-        to each chunk (see the module notes).
+        to each chunk (see the notes).
 
     Returns
     -------
@@ -879,6 +773,118 @@ def sweep(
     SweepWarning
         The table is incomplete: interrupted by Ctrl-C, or some chunks
         failed (status ``"failed"``).
+
+    Notes
+    -----
+    **How a sweep runs.**
+
+    1. **Validation, before any run.** In Python: the controllers, ``dt``,
+       the paths (each must exist), the column lengths and shapes, and
+       finiteness. Then (``validate=True``, the default) the core's own checks
+       of every sample for every controller, in parallel: value ranges (a
+       negative mass, say), the event grid (``t_final``, ``events.time``,
+       ``disturbance.t_on`` multiples of ``dt``) and ``dt`` against the
+       sample's RK4 stability bound. The first invalid sample raises a
+       :class:`pidsmc.ParameterError` subclass whose ``parameter`` is the path
+       (``"dt"`` for the stability bound), whose ``sample`` is the sample's
+       position in ``samples`` and whose message names both (and the
+       controller); nothing has run and nothing is written. This pass costs
+       what the batch runner's own validation costs (the stability bound:
+       about 2-3 ms of CPU per sample and controller, some 2 % of a 10 s
+       horizon, but comparable to a 0.1 s one), so it is paid twice;
+       ``validate=False`` skips it: the same errors are then raised by the
+       chunk holding the first bad sample, once the chunks before it have run
+       (and are kept with ``out=``).
+    2. **Chunks.** Samples are cut into chunks of ``chunk_size`` (default
+       ``clamp(ceil(n / 100), 64, 4096)``); each (chunk, controller) pair is one
+       call of the Rust batch runner (``pidsmc._core.run_batch``: rayon, GIL
+       released), chunk-major so a partial result covers every controller. A
+       tqdm bar counts runs (samples x controllers).
+    3. **The table.** Rows sorted by controller (in the order given) then
+       sample: ``sample`` (position in ``samples``), ``controller`` (label),
+       the sample columns, ``iae_1..3``, ``isv_1..3``, ``max_error_1..3``,
+       ``chattering_1..3``, ``status`` (``"ok"``, ``"diverged"``,
+       ``"invalid"``, or ``"failed"`` for a chunk whose task raised),
+       ``diverged_at`` (s, NaN unless diverged) and ``error`` (message or
+       missing). Results depend only on the inputs, never on ``n_threads``,
+       ``chunk_size`` or the executor.
+
+    **Ctrl-C.**
+    Ctrl-C stops a sweep within about a second (the Rust runner polls for it
+    every 20 ms): ``sweep`` then returns the rows of the chunks that finished,
+    warns with :class:`SweepWarning`, and sets ``df.attrs["complete"] = False``
+    (``True`` otherwise). With ``out=`` those chunks are already on disk and
+    calling the same sweep again resumes. A Ctrl-C during validation (which
+    the core does not poll) is held until the current block of samples is
+    checked, at most about half a second, then raises
+    :class:`KeyboardInterrupt`: nothing has run.
+
+    **Results on disk, resume.**
+    With ``out="runs.parquet"``, ``out`` is a directory holding a Parquet
+    dataset: one file ``part-CC-KKKKKK.parquet`` per finished (controller CC,
+    chunk KKKKKK), each written to a hidden temporary file and renamed into
+    place (atomic: a killed process never leaves a half-written part), plus
+    ``_manifest.json`` (the base scenario as JSON, the controllers, paths,
+    sample shapes, ``n``, ``chunk_size``, ``dt``, ``seed``, the pidsmc
+    version and a SHA-256 of the samples). The leading underscore makes
+    pyarrow skip it, so ``pandas.read_parquet("runs.parquet")`` reads the runs
+    (parameter columns as ``float64``). Calling the same sweep again with the
+    same ``out`` resumes: finished parts are read back, only the missing ones
+    run, and the table equals that of an uninterrupted run, with no sample lost
+    or duplicated, even after ``kill -9``. A manifest that does not match the
+    call (other samples, scenario, controllers, ``dt``, ``seed``, ``chunk_size``
+    or pidsmc version) raises :class:`SweepError`. Chunks whose task failed are
+    not written, so a rerun retries them. Two processes must not write the same
+    ``out`` at once.
+
+    **Executors and clusters.**
+    ``executor=`` takes any :class:`concurrent.futures.Executor`. Each
+    (chunk, controller) pair becomes one task, :func:`run_chunk` applied to a
+    picklable :class:`ChunkTask` (scenario JSON, controller, paths, column
+    arrays, ``dt``, ``n_threads``, ``seed``, first sample index), which runs the
+    Rust batch runner on the worker's cores (``n_threads`` per task, default
+    all). Validation, Parquet writes and the table stay in the calling process.
+    A task that raises, or a worker that runs another pidsmc version, becomes a
+    recorded per-chunk failure: rows with status ``"failed"`` and the message
+    in ``error``, plus a :class:`SweepWarning`, never a silently partial table.
+    The executor belongs to the caller, which shuts it down.
+
+    On a Dask cluster (``pip install "dask[distributed]"``; every worker needs
+    the same pidsmc version installed)::
+
+        from distributed import Client
+        client = Client("tcp://scheduler:8786")   # dask scheduler address
+        df = pidsmc.sweep(sc, samples, executor=client.get_executor(),
+                          n_threads=None, out="runs.parquet")
+
+    Give each worker process all the cores of its machine
+    (``dask worker tcp://scheduler:8786 --nworkers 1 --nthreads 1``) and let
+    ``n_threads=None`` use them all, or run several worker processes and set
+    ``n_threads`` to the cores of each. On one machine,
+    ``concurrent.futures.ProcessPoolExecutor`` works the same way.
+
+    **Randomness.**
+    The only random input of a run is the measurement noise of the measured
+    mode (``measurement.mode = "measured"`` with ``measurement.noise_std``
+    > 0; the default ideal mode has none). The core draws it from ChaCha8
+    keyed by ``(seed, global sample index)``: ``seed`` is passed to every task
+    with the global index of the task's first sample, so a sweep is
+    bit-identical whatever the thread count, chunk size, executor or machine,
+    and a resumed sweep continues the same streams (``seed`` is in the
+    manifest). Sample ``i`` of a sweep uses stream ``i``, whereas
+    :func:`pidsmc.simulate` uses stream 0. The samples themselves come from
+    the samplers' own seeds (:mod:`pidsmc.sampling`).
+
+    Examples
+    --------
+    >>> import pidsmc
+    >>> from scipy import stats
+    >>> sc = pidsmc.paper_scenario().with_params({"t_final": 0.05})
+    >>> samples = pidsmc.sampling.monte_carlo(
+    ...     {"robot.mass[0]": stats.uniform(0.8, 0.4)}, n=8, seed=0)
+    >>> df = pidsmc.sweep(sc, samples, controllers=["pid_smc", "smc"], progress=False)
+    >>> df.shape[0], list(df.status.unique())
+    (16, ['ok'])
     """
     if not isinstance(sc, Scenario):
         raise ParameterTypeError(
@@ -949,6 +955,7 @@ def sweep(
                     n_threads=n_threads,
                     seed=seed_,
                     start=a,
+                    prevalidated=validate,
                 )
 
     def finish(ci: int, k: int, res: Any = None, exc: BaseException | None = None) -> None:
@@ -1006,7 +1013,9 @@ def sweep(
 def _globalize(exc: ParameterError, task: ChunkTask, label: str) -> PidsmcError:
     local = exc.__dict__.get("sample")
     if isinstance(local, int):
-        return _with_sample(exc, task.start + local, label)
+        return _with_sample(
+            exc, task.start + local, label if isinstance(exc, StepSizeError) else None
+        )
     return exc
 
 

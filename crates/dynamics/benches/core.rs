@@ -9,7 +9,7 @@
 //! | `standard_test/<law>` | `simulate` of the paper's standard test, 10 s at `dt = 1e-4` (quick: 1 s), step-size check on | RK4 steps |
 //! | `rk4_step/<law>` | `simulate` with `t_final = dt`: one RK4 step **plus the set-up** of a run (validation, plant phases, the extra boundary evaluation), step-size check off | RK4 steps |
 //! | `rk4_100_steps/<law>` | the same with `t_final = 100 dt`; `(t_100 - t_1) / 99` is the marginal cost of one step | RK4 steps |
-//! | `batch_256/pid_smc_*` | `sweep::run_batch` of 256 samples of the standard test (`robot.mass[0]` in 0.8..1.2 kg), 10 s (quick: 0.1 s), on all cores and on 1 thread, step-size check per sample | simulation x RK4 steps |
+//! | `batch_256/pid_smc_*` | `sweep::run_batch` of 256 samples of the standard test (`robot.mass[0]` in 0.8..1.2 kg), 10 s (quick: 0.1 s), on all cores and on 1 thread; step-size check off (it is `step_bound` per sample, benched below; Python's `run_batch(validate=True)` adds it) | simulation x RK4 steps |
 //! | `step_bound/<law>` | `stability::step_bound` of the standard test (36 Jacobians and their eigenvalues) | bounds |
 //!
 //! There is no public hook for the closed-loop derivative of one law, so
@@ -116,10 +116,10 @@ fn batch(c: &mut Criterion) {
     long_group(&mut group, 120);
     group.throughput(Throughput::Elements(BATCH as u64 * steps(t_final)));
     group.bench_function("pid_smc_all_cores", |b| {
-        b.iter(|| run_batch(black_box(&sc), &ctrl, &ov, DT, true, None))
+        b.iter(|| run_batch(black_box(&sc), &ctrl, &ov, DT, false, None))
     });
     group.bench_function("pid_smc_1_thread", |b| {
-        b.iter(|| one.install(|| run_batch(black_box(&sc), &ctrl, &ov, DT, true, None)))
+        b.iter(|| one.install(|| run_batch(black_box(&sc), &ctrl, &ov, DT, false, None)))
     });
     group.finish();
 }

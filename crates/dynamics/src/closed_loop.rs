@@ -5,17 +5,17 @@
 //! RK4 with the controller evaluated at every stage.
 
 use crate::controllers::{ControllerSpec, CtrlState, Ctx, Law};
-use crate::disturbance::Disturbance;
 use crate::error::{Error, Result};
 use crate::filter;
-use crate::integrator::{rk4_step, RkState};
+use crate::integrator::{rk4_step_nodes, RkState};
 use crate::measurement::{Mode, Sensor};
 use crate::metrics::{BoundaryMetrics, Metrics};
 use crate::params::Params;
 use crate::plant::Plant;
 use crate::scenario::{on_grid, Scenario};
+use crate::signals::Signals;
 use crate::stability;
-use crate::trajectory::{RefSample, Trajectory};
+use crate::trajectory::RefSample;
 use crate::V3;
 
 /// A run is stopped as diverged if `|q|` exceeds this (rad) ...
@@ -86,8 +86,6 @@ struct Loop<'a> {
     plant: &'a Plant,
     nominal: &'a Plant,
     controller: &'a ControllerSpec,
-    trajectory: &'a Trajectory,
-    disturbance: &'a Disturbance,
     gamma: Option<V3>,
     /// Measured mode: the law's output held since the last sample.
     held: Option<V3>,
@@ -95,9 +93,7 @@ struct Loop<'a> {
 
 impl Loop<'_> {
     #[inline]
-    fn rhs(&self, t: f64, x: &State, active: &dyn Fn(usize) -> bool) -> (State, StageOut) {
-        let r = self.trajectory.sample(t);
-        let tau_d = self.disturbance.torque(t, active);
+    fn rhs(&self, t: f64, x: &State, r: RefSample, tau_d: V3) -> (State, StageOut) {
         let (u, dxc, u_app, qdd) = match (self.held, self.gamma) {
             (Some(u), Some(_)) => {
                 let qdd = self.plant.acceleration(&x.q, &x.qd, &x.u_f, &tau_d);
@@ -338,8 +334,6 @@ fn run(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions, n_steps: u
         plant: &phases[0].1,
         nominal: &nominal,
         controller,
-        trajectory: &sc.trajectory,
-        disturbance: &sc.disturbance,
         gamma: law.filter(),
         held: None,
     };
@@ -351,6 +345,7 @@ fn run(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions, n_steps: u
     };
     let ts = sample_every as f64 * dt;
     let mut sensor = measured.then(|| Sensor::new(&sc.measurement, ts, opts.seed, opts.stream));
+    let mut signals = Signals::new(&sc.trajectory, &sc.disturbance, dt);
     let mut n = 0usize;
     while n < n_steps {
         while phase + 1 < phases.len() && phases[phase + 1].0 <= n {
@@ -362,14 +357,19 @@ fn run(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions, n_steps: u
             if n % sample_every == 0 {
                 // Sample, run the law once, hold its output (ZOH).
                 let est = sensor.sample(&x.q);
-                let r = sc.trajectory.sample(t);
+                let r = signals.current(&|_| false).0;
                 let (u, dxc) = lp.law_at(t, est.q, est.qd, est.qdd, &x.xc, &r);
                 x.xc += dxc * ts;
                 lp.held = Some(u);
             }
         }
         let active = |i: usize| n >= on_step[i];
-        let (x_next, out) = rk4_step(|ts, xs: &State| lp.rhs(ts, xs, &active), t, &x, dt);
+        let nodes = signals.step(n, &active);
+        let (x_next, out) = rk4_step_nodes(
+            |node, xs: &State| lp.rhs(t + 0.5 * dt * node as f64, xs, nodes.r[node], nodes.tau_d[node]),
+            &x,
+            dt,
+        );
         bm.observe(n, &out.e, &out.u_app);
         if let Some(rec) = rec.as_mut() {
             if n % k == 0 {
@@ -398,7 +398,8 @@ fn run(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions, n_steps: u
             }
             lp.plant = &phases[phase].1;
             let t = n as f64 * dt;
-            let (_, out) = lp.rhs(t, &x, &|i| n >= on_step[i]);
+            let (r, tau_d) = signals.current(&|i| n >= on_step[i]);
+            let (_, out) = lp.rhs(t, &x, r, tau_d);
             bm.observe(n, &out.e, &out.u_app);
             if let Some(rec) = rec.as_mut() {
                 if n % k == 0 {

@@ -41,10 +41,18 @@ pub const REAL_AXIS_LIMIT: f64 = 2.785_293_563_405_282;
 /// the step boundary without an extra evaluation.
 #[inline]
 pub fn rk4_step<S: RkState, A>(mut f: impl FnMut(f64, &S) -> (S, A), t: f64, x: &S, h: f64) -> (S, A) {
-    let (k1, out) = f(t, x);
-    let (k2, _) = f(t + 0.5 * h, &x.add_scaled(0.5 * h, &k1));
-    let (k3, _) = f(t + 0.5 * h, &x.add_scaled(0.5 * h, &k2));
-    let (k4, _) = f(t + h, &x.add_scaled(h, &k3));
+    rk4_step_nodes(|node, x| f(t + 0.5 * h * node as f64, x), x, h)
+}
+
+/// [`rk4_step`] with the stage time given as a node index: 0 for `t`,
+/// 1 for `t + h/2` (stages 2 and 3), 2 for `t + h`, so that inputs that
+/// depend on time only can be evaluated once per node.
+#[inline]
+pub fn rk4_step_nodes<S: RkState, A>(mut f: impl FnMut(usize, &S) -> (S, A), x: &S, h: f64) -> (S, A) {
+    let (k1, out) = f(0, x);
+    let (k2, _) = f(1, &x.add_scaled(0.5 * h, &k1));
+    let (k3, _) = f(1, &x.add_scaled(0.5 * h, &k2));
+    let (k4, _) = f(2, &x.add_scaled(h, &k3));
     let sum = k1.add_scaled(2.0, &k2).add_scaled(2.0, &k3).add_scaled(1.0, &k4);
     (x.add_scaled(h / 6.0, &sum), out)
 }

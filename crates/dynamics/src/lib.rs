@@ -39,6 +39,7 @@ pub mod params;
 pub mod plant;
 pub mod robot;
 pub mod scenario;
+pub mod signals;
 pub mod stability;
 pub mod sweep;
 pub mod trajectory;
