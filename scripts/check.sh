@@ -20,9 +20,9 @@ python -m pip install -q "maturin>=1.9.4,<2"
 step "cargo fmt --check"
 cargo fmt --all -- --check
 step "cargo clippy -D warnings"
-cargo clippy --workspace --all-targets --release -- -D warnings
+cargo clippy --workspace --all-targets -- -D warnings
 step "cargo test"
-cargo test --workspace --release
+cargo test --workspace --profile ci
 
 step "build the abi3 wheel and install it with the test tools"
 rm -rf dist

@@ -16,8 +16,13 @@ from pidsmc.cli import main
 
 def test_names() -> None:
     names = scenarios.names()
-    assert names == ("standard", "model_uncertainty", "load_disturbance", "payload_variation")
-    assert "external_noise" not in names  # needs the measured mode, not there yet
+    assert names == (
+        "standard",
+        "model_uncertainty",
+        "load_disturbance",
+        "payload_variation",
+        "external_noise",
+    )
     assert set(scenarios.DESCRIPTIONS) == set(names)
     for n in names:
         assert callable(getattr(scenarios, n))
@@ -79,7 +84,7 @@ def test_load_disturbance_and_payload() -> None:
 
 def test_unknown_case() -> None:
     with pytest.raises(pidsmc.ParameterError, match="unknown case") as info:
-        scenarios.get("external_noise")
+        scenarios.get("no_such_case")
     assert info.value.parameter == "case"
 
 
@@ -97,3 +102,13 @@ def test_reproduce_case(tmp_path) -> None:
     md = (tmp_path / "report.md").read_text()
     assert "# pidsmc reproduce: payload_variation" in md
     assert "not for 'payload_variation'" in md
+
+
+def test_external_noise_is_measured_and_seeded() -> None:
+    sc = scenarios.external_noise().with_params({"t_final": 0.3})
+    assert sc.params()["measurement.mode"] == "measured"
+    a = pidsmc.simulate(sc, "ctc", seed=1)
+    b = pidsmc.simulate(sc, "ctc", seed=1)
+    c = pidsmc.simulate(sc, "ctc", seed=2)
+    assert a.status == "ok" and np.array_equal(a.iae, b.iae)
+    assert not np.array_equal(a.iae, c.iae)

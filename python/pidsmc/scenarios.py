@@ -17,14 +17,15 @@ masses and *set* the friction coefficients.
 
 >>> from pidsmc import scenarios
 >>> scenarios.names()
-('standard', 'model_uncertainty', 'load_disturbance', 'payload_variation')
+('standard', 'model_uncertainty', 'load_disturbance', 'payload_variation', 'external_noise')
 >>> sc = scenarios.get("load_disturbance")
 >>> float(sc.get("disturbance.scale"))
 2.0
 
-External noise is not a case yet: it needs the measured mode (noisy
-positions, estimated derivatives, sampled control), which the core does
-not have yet.
+``external_noise`` uses the core's measured mode: the controllers see
+noisy, sampled joint positions and estimate the derivatives with a
+filtered differentiator (docs/model.md, measured mode); its noise is
+seeded (``pidsmc.simulate(..., seed=...)``).
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from pidsmc.errors import ParameterError
 
 __all__ = [
     "DESCRIPTIONS",
+    "external_noise",
     "get",
     "load_disturbance",
     "model_uncertainty",
@@ -137,12 +139,45 @@ def payload_variation() -> Scenario:
     return paper_scenario().with_params({"events.mass_delta": [[0.5, 0.5, 1.0]]})
 
 
+#: Standard deviation of the position noise of ``external_noise``, rad
+#: (about 0.006 degrees, a fine encoder plus electrical noise).
+NOISE_STD = 1e-4
+#: Controller sample period of ``external_noise``, s (10 kHz).
+NOISE_SAMPLE_TIME = 1e-4
+#: Bandwidth of the filtered differentiator of ``external_noise``, rad/s.
+NOISE_BANDWIDTH = 2000.0
+
+
+def external_noise() -> Scenario:
+    """The standard test with measurement noise (measured mode).
+
+    The controllers see joint positions with Gaussian noise of standard
+    deviation :data:`NOISE_STD` on every joint, sampled every
+    :data:`NOISE_SAMPLE_TIME` and held (zero-order hold); velocity and
+    acceleration come from a critically damped differentiator of bandwidth
+    :data:`NOISE_BANDWIDTH`. The plant is the standard test's.
+
+    Returns
+    -------
+    Scenario
+    """
+    return paper_scenario().with_params(
+        {
+            "measurement.mode": "measured",
+            "measurement.noise_std": NOISE_STD,
+            "measurement.sample_time": NOISE_SAMPLE_TIME,
+            "measurement.bandwidth": NOISE_BANDWIDTH,
+        }
+    )
+
+
 #: Constructors of the named cases, in the order the report lists them.
 _CASES: dict[str, Callable[[], Scenario]] = {
     "standard": standard,
     "model_uncertainty": model_uncertainty,
     "load_disturbance": load_disturbance,
     "payload_variation": payload_variation,
+    "external_noise": external_noise,
 }
 
 #: One line per case, for tables.
@@ -152,6 +187,8 @@ DESCRIPTIONS: dict[str, str] = {
     "(controllers keep the nominal model), then the 3 s event",
     "load_disturbance": "disturbance doubled (disturbance.scale = 2)",
     "payload_variation": "at 3 s link 3 gains 1.0 kg instead of 0.5 kg",
+    "external_noise": "measured mode: position noise 1e-4 rad, 10 kHz sampling, "
+    "2000 rad/s differentiator (seed 0)",
 }
 
 
