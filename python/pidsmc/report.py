@@ -1256,8 +1256,8 @@ class Report:
             (
                 "Robustness cases",
                 "Each case is the standard test with one thing changed "
-                "(`pidsmc.scenarios.<name>()`, `pidsmc reproduce --case NAME`). External "
-                "noise is not yet a case: it needs the measured mode.\n\n"
+                "(`pidsmc.scenarios.<name>()`, `pidsmc reproduce --case NAME`); "
+                "`external_noise` runs in the measured mode (seed 0).\n\n"
                 + "\n".join(case_lines)
                 + "\n\n"
                 + _cases_table(self.cases),
