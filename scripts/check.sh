@@ -24,9 +24,9 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "cargo test"
 cargo test --workspace --profile ci
 
-step "build the abi3 wheel and install it with the test tools"
+step "build the abi3 wheel (quick-to-build ci profile) and install it with the test tools"
 rm -rf dist
-maturin build --release -q -o dist
+maturin build --profile ci -q -o dist
 wheel=$(ls dist/pidsmc-*.whl)
 python -m pip install -q --force-reinstall --no-deps "$wheel"
 python -m pip install -q "${wheel}[dev]"
