@@ -44,7 +44,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -498,42 +498,60 @@ def cpu_ticks() -> tuple[int, int] | None:
 
 
 @dataclass
-class Timing:
-    """Wall and process CPU times of the repeats, and the CPU time the
-    hypervisor stole from this VM meanwhile (a noisy-neighbour indicator)."""
+class Case:
+    """One configuration to time: ``run`` returns the IAE (B, 3) of its samples.
 
-    wall: list[float]
-    cpu: list[float]
-    steal_fraction: float | None
+    Cases are timed round-robin (one run of each case per round), so a
+    drifting machine (a shared VM) affects every implementation alike.
+    """
 
+    name: str
+    batch: int
+    threads: int
+    t_final: float
+    run: Callable[[], F64]
+    runs: int = 3
+    fixed_step: bool = True
+    before: Callable[[], None] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+    wall: list[float] = field(default_factory=list)
+    cpu: list[float] = field(default_factory=list)
+    steal: int = 0
+    ticks: int = 0
+    iae: F64 | None = None
 
-def timed(fn: Callable[[], Any], repeats: int) -> tuple[Timing, Any]:
-    wall, cpu = [], []
-    result = None
-    before = cpu_ticks()
-    for _ in range(repeats):
+    def measure(self) -> None:
+        if self.before is not None:
+            self.before()
         gc.collect()
+        before = cpu_ticks()
         c0 = time.process_time()
         t0 = time.perf_counter()
-        result = fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-    after = cpu_ticks()
-    steal = None
-    if before is not None and after is not None and after[1] > before[1]:
-        steal = (after[0] - before[0]) / (after[1] - before[1])
-    return Timing(wall, cpu, steal), result
+        self.iae = self.run()
+        self.wall.append(time.perf_counter() - t0)
+        self.cpu.append(time.process_time() - c0)
+        after = cpu_ticks()
+        if before is not None and after is not None:
+            self.steal += after[0] - before[0]
+            self.ticks += after[1] - before[1]
+
+    @property
+    def steal_fraction(self) -> float | None:
+        return self.steal / self.ticks if self.ticks > 0 else None
 
 
 def machine() -> dict[str, Any]:
-    model = "unknown"
+    cpuinfo: dict[str, str] = {}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
+            key, _, value = line.partition(":")
+            if not key.strip():
+                break  # end of the first processor's block
+            cpuinfo.setdefault(key.strip(), value.strip())
     except OSError:
         pass
+    model = cpuinfo.get("model name", "unknown")
+    flags = set(cpuinfo.get("flags", "").split())
 
     def run(*cmd: str) -> str:
         try:
@@ -546,6 +564,10 @@ def machine() -> dict[str, Any]:
     return {
         "nproc": run("nproc"),
         "cpu_model": model,
+        "cpu_family_model": f"{cpuinfo.get('cpu family', '?')}/{cpuinfo.get('model', '?')}",
+        "cpu_mhz": cpuinfo.get("cpu MHz"),
+        "simd": sorted(flags & {"sse4_2", "avx", "avx2", "fma", "avx512f"}),
+        "hypervisor": "hypervisor" in flags,
         "platform": platform.platform(),
         "python": platform.python_version(),
         "numpy": np.__version__,
@@ -589,49 +611,41 @@ class Bench:
             self._pidsmc_iae[key] = np.asarray(out["iae"])
         return self._pidsmc_iae[key]
 
-    def add(
-        self,
-        name: str,
-        b: int,
-        threads: int | str,
-        t_final: float,
-        timing: Timing,
-        iae: F64 | None,
-        fixed_step: bool = True,
-        **extra: Any,
-    ) -> dict[str, Any]:
+    def add(self, case: Case) -> dict[str, Any]:
+        b, t_final = case.batch, case.t_final
         n_steps = round(t_final / DT)
         rel = None
-        if iae is not None:
+        if case.iae is not None:
             want = self.pidsmc_iae(b, t_final)
-            rel = float(np.max(np.abs(np.asarray(iae).reshape(want.shape) - want) / np.abs(want)))
+            got = np.asarray(case.iae).reshape(want.shape)
+            rel = float(np.max(np.abs(got - want) / np.abs(want)))
         agrees = rel is not None and rel <= AGREEMENT
-        med = statistics.median(timing.wall)
-        cpu_med = statistics.median(timing.cpu)
+        med = statistics.median(case.wall)
+        cpu_med = statistics.median(case.cpu)
         row: dict[str, Any] = {
-            "implementation": name,
+            "implementation": case.name,
             "batch": b,
-            "threads": threads,
+            "threads": case.threads,
             "t_final_s": t_final,
             "dt_s": DT,
             "steps": n_steps,
-            "runs": len(timing.wall),
-            "times_s": timing.wall,
-            "cpu_times_s": timing.cpu,
-            "steal_fraction": timing.steal_fraction,
+            "runs": len(case.wall),
+            "times_s": case.wall,
+            "cpu_times_s": case.cpu,
+            "steal_fraction": case.steal_fraction,
             "iae_max_rel_diff": rel,
-            "agrees_1e-9": agrees if fixed_step else None,
-            "load_average_1min_after": os.getloadavg()[0],
-            **extra,
+            "agrees_1e-9": agrees if case.fixed_step else None,
+            **case.extra,
         }
-        if fixed_step and not agrees:
-            self.failures.append(f"{name} B={b}: IAE differs from pidsmc by {rel} (> {AGREEMENT})")
+        if case.fixed_step and not agrees:
+            self.failures.append(
+                f"{case.name} B={b}: IAE differs from pidsmc by {rel} (> {AGREEMENT})"
+            )
             row.update(
                 median_s=None, ns_per_sim_step=None, sims_per_s=None, cpu_ns_per_sim_step=None
             )
         else:
-            # cpu_ns: process CPU time (all threads) per sim-step; on one
-            # thread it is less sensitive than wall time to other processes.
+            # cpu_ns: process CPU time (all threads) per sim-step.
             row.update(
                 median_s=med,
                 ns_per_sim_step=med / (b * n_steps) * 1e9,
@@ -646,7 +660,7 @@ class Bench:
 HEADER = (
     f"{'implementation':<26} {'B':>5} {'threads':>7} {'t_f':>5} {'runs':>4} "
     f"{'median s':>10} {'ns/sim-step':>12} {'sims/s':>10} {'IAE rel diff':>13} "
-    f"{'cpu ns':>10} {'steal':>5} {'load':>5}"
+    f"{'cpu ns':>10} {'steal':>5}"
 )
 
 
@@ -661,7 +675,7 @@ def format_row(r: dict[str, Any]) -> str:
         f"{r['implementation']:<26} {r['batch']:>5} {r['threads']!s:>7} {r['t_final_s']:>5g} "
         f"{r['runs']:>4} {num(r['median_s'], '.4f'):>10} {num(r['ns_per_sim_step'], '.1f'):>12} "
         f"{num(r['sims_per_s'], '.2f'):>10} {rel:>13} {num(r['cpu_ns_per_sim_step'], '.1f'):>10} "
-        f"{num(r['steal_fraction'], '.2f'):>5} {r['load_average_1min_after']:>5.2f}"
+        f"{num(r['steal_fraction'], '.2f'):>5}"
     )
 
 
@@ -714,6 +728,31 @@ def targets(rows: list[dict[str, Any]], big: int, ncpu: int) -> list[dict[str, A
     ]
 
 
+def markdown(result: dict[str, Any]) -> str:
+    """The rows and targets of a results.json as Markdown tables (for docs/performance.md)."""
+
+    def num(v: float | None, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+
+    lines = [
+        "| implementation | B | threads | t_f (s) | runs | median (s) | ns / sim-step "
+        "| sims / s | CPU ns / sim-step | IAE max rel. diff | steal |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"| {r['implementation']} | {r['batch']} | {r['threads']} | {r['t_final_s']:g} "
+            f"| {r['runs']} | {num(r['median_s'], '.4g')} | {num(r['ns_per_sim_step'], '.4g')} "
+            f"| {num(r['sims_per_s'], '.4g')} | {num(r['cpu_ns_per_sim_step'], '.4g')} "
+            f"| {num(r['iae_max_rel_diff'], '.1e')} | {num(r['steal_fraction'], '.2f')} |"
+        )
+    lines += ["", "| target | measured | goal | met |", "|---|---|---|---|"]
+    for t in result["targets"]:
+        met = {True: "yes", False: "**no**", None: "-"}[t["met"]]
+        lines.append(f"| {t['target']} | {num(t['measured'], '.3g')} | {t['goal']:g} | {met} |")
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="1 s horizon, fewer repeats (CI)")
@@ -723,7 +762,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=Path(__file__).resolve().parent / "results.json",
         help="where to write the JSON results (default: benches/results.json)",
     )
+    ap.add_argument(
+        "--markdown",
+        type=Path,
+        metavar="RESULTS_JSON",
+        help="print the tables of an existing results file as Markdown and exit",
+    )
     args = ap.parse_args(argv)
+    if args.markdown is not None:
+        print(markdown(json.loads(args.markdown.read_text())))
+        return 0
     quick: bool = args.quick
     t_full = 1.0 if quick else 10.0
     # numpy beyond B = 1 is run on a shorter horizon (its cost per step does
@@ -746,37 +794,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"load {info['load_average_at_start'][0]:.2f}"
     )
     print(f"PID-SMC standard test, dt = {DT}, {'quick' if quick else 'full'} mode\n")
-    print(HEADER)
     bench = Bench(sc)
     notes: list[str] = []
 
-    # pidsmc, one simulation through the Python API.
     sc_full = bench.scenario(t_full)
-    timing, res = timed(functools.partial(pidsmc.simulate, sc_full, "pid_smc", dt=DT), repeats)
-    bench.add("pidsmc simulate", 1, 1, t_full, timing, np.asarray(res.iae)[None, :])
+    cases: list[Case] = []
 
-    # pidsmc batches, 1 thread and all cores (validation and step bound included).
+    def pidsmc_single() -> F64:
+        return np.asarray(pidsmc.simulate(sc_full, "pid_smc", dt=DT).iae)[None, :]
+
+    def pidsmc_batch(m: F64, threads: int, validate: bool = True) -> F64:
+        out = _core.run_batch(
+            sc_full, "pid_smc", ["robot.mass[0]"], [m], DT, n_threads=threads, validate=validate
+        )
+        return np.asarray(out["iae"])
+
+    # pidsmc: one simulation through the Python API; batches on 1 thread and
+    # all cores (per-sample validation and step bound included, the default).
+    cases.append(Case("pidsmc simulate", 1, 1, t_full, pidsmc_single, runs=repeats))
     for b in batches:
-        m = bench.masses(b)
         for threads in (1, ncpu):
-            run = functools.partial(
-                _core.run_batch, sc_full, "pid_smc", ["robot.mass[0]"], [m], DT, n_threads=threads
-            )
-            timing, out = timed(run, 3)
-            bench.add("pidsmc batch", b, threads, t_full, timing, np.asarray(out["iae"]))
-    b = batches[0]
-    run = functools.partial(
-        _core.run_batch,
-        sc_full,
-        "pid_smc",
-        ["robot.mass[0]"],
-        [bench.masses(b)],
-        DT,
-        n_threads=1,
-        validate=False,
-    )
-    timing, out = timed(run, 3)
-    bench.add("pidsmc batch, no check", b, 1, t_full, timing, np.asarray(out["iae"]))
+            run = functools.partial(pidsmc_batch, bench.masses(b), threads)
+            cases.append(Case("pidsmc batch", b, threads, t_full, run))
+    run = functools.partial(pidsmc_batch, bench.masses(batches[0]), 1, False)
+    cases.append(Case("pidsmc batch, no check", batches[0], 1, t_full, run))
 
     # (b) numba: compile once (timed apart), then per-sample and shared signals.
     compile_s = None
@@ -788,49 +829,58 @@ def main(argv: Sequence[str] | None = None) -> int:
         kernel = _numba_kernel()
         numba_batch(kernel, np.array([1.0, 1.0]), DT, shared=False)
         compile_s = time.perf_counter() - t0
+        print(f"numba JIT compile: {compile_s:.2f} s")
         variants = [("numba prange", False, b) for b in batches]
         variants.append(("numba prange, shared signals", True, big))
         for name, shared, b in variants:
-            m = bench.masses(b)
             for threads in (1, ncpu):
-                numba.set_num_threads(threads)
-                timing, iae = timed(functools.partial(numba_batch, kernel, m, t_full, shared), 3)
-                bench.add(name, b, threads, t_full, timing, iae)
-        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+                run = functools.partial(numba_batch, kernel, bench.masses(b), t_full, shared)
+                before = functools.partial(numba.set_num_threads, threads)
+                cases.append(Case(name, b, threads, t_full, run, before=before))
 
     # (a) numpy batched: B = 1 on the full horizon, wider batches shorter.
     for b, tf in [(1, t_full), (batches[0], t_numpy_wide), (big, t_numpy_wide)]:
-        m = bench.masses(b)
-        timing, iae = timed(functools.partial(numpy_batch, m, tf), 3)
-        bench.add("numpy batched", b, 1, tf, timing, iae)
+        run = functools.partial(numpy_batch, bench.masses(b), tf)
+        cases.append(Case("numpy batched", b, 1, tf, run))
 
     # (c) scipy, one run at its default tolerances, on a short horizon.
     rtol, atol = 1e-3, 1e-6
-    timing, (iae, nfev, accepted) = timed(
-        functools.partial(scipy_run, MASS[0], t_scipy, rtol, atol), 1
-    )
-    bench.add(
-        "scipy solve_ivp RK45",
-        1,
-        1,
-        t_scipy,
-        timing,
-        iae[None, :],
-        fixed_step=False,
-        rtol=rtol,
-        atol=atol,
-        nfev=nfev,
-        accepted_steps=accepted,
-        mean_step_s=t_scipy / accepted,
-    )
+    scipy_case = Case("scipy solve_ivp RK45", 1, 1, t_scipy, lambda: np.empty(0), runs=1)
+
+    def scipy_once() -> F64:
+        iae, nfev, accepted = scipy_run(MASS[0], t_scipy, rtol, atol)
+        scipy_case.extra.update(
+            rtol=rtol, atol=atol, nfev=nfev, accepted_steps=accepted, mean_step_s=t_scipy / accepted
+        )
+        return iae[None, :]
+
+    scipy_case.run = scipy_once
+    scipy_case.fixed_step = False
+    cases.append(scipy_case)
+
+    rounds = max(c.runs for c in cases)
+    start = time.perf_counter()
+    for r in range(rounds):
+        for c in cases:
+            if r < c.runs:
+                c.measure()
+        print(f"round {r + 1}/{rounds} done at {time.perf_counter() - start:.0f} s", flush=True)
+    if numba is not None:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    print()
+    print(HEADER)
+    for c in cases:
+        bench.add(c)
+
+    ex = scipy_case.extra
     notes.append(
         f"solve_ivp (RK45 at its default rtol = {rtol:g}, atol = {atol:g}, restarted at each "
         "disturbance switch and at the event) is adaptive: its IAE agrees with the fixed-step "
         "dt = 1e-4 solution only to about its tolerance, not to 1e-9. The sliding mode "
-        f"(sgn(S) in the law) makes its steps collapse: {accepted} accepted steps and {nfev} "
-        f"evaluations for the first {t_scipy:g} s (mean step {t_scipy / accepted:.2e} s), "
-        "so only this short horizon is run; its ns/sim-step counts fixed steps of dt = 1e-4 "
-        "over the same horizon."
+        f"(sgn(S) in the law) makes its steps collapse: {ex['accepted_steps']} accepted steps "
+        f"and {ex['nfev']} evaluations for the first {t_scipy:g} s (mean step "
+        f"{ex['mean_step_s']:.2e} s), so only this short horizon is run; its ns/sim-step "
+        "counts fixed steps of dt = 1e-4 over the same horizon."
     )
     notes.append(
         "numpy beyond B = 1 runs a shorter horizon; its cost per step does not depend on it."
@@ -839,9 +889,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "pidsmc batch rows include the per-sample validation and step-size bound "
         "(validate=True, the default); the 'no check' row shows the run alone."
     )
+    notes.append(
+        "Cases are timed round-robin, one run of each per round; 'steal' is the share of CPU "
+        "time the hypervisor took from this VM during a case's runs (from /proc/stat)."
+    )
 
     tg = targets(bench.rows, big, ncpu)
-    print(f"\nnumba JIT compile: {'n/a' if compile_s is None else f'{compile_s:.2f} s'}")
     print("\ntargets (issue 5):")
     for t in tg:
         val = "n/a" if t["measured"] is None else f"{t['measured']:.3g}"

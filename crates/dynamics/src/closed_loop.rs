@@ -11,9 +11,9 @@ use crate::integrator::{rk4_step_nodes, RkState};
 use crate::measurement::{Mode, Sensor};
 use crate::metrics::{BoundaryMetrics, Metrics};
 use crate::params::Params;
-use crate::plant::Plant;
+use crate::plant::{Plant, PlantCoefficients};
 use crate::scenario::{on_grid, Scenario};
-use crate::signals::Signals;
+use crate::signals::{Nodes, Signals};
 use crate::stability;
 use crate::trajectory::RefSample;
 use crate::V3;
@@ -83,7 +83,7 @@ pub struct StageOut {
 
 /// Everything the right-hand side needs that is fixed during a step.
 struct Loop<'a> {
-    plant: &'a Plant,
+    plant: &'a PlantCoefficients,
     nominal: &'a Plant,
     controller: &'a ControllerSpec,
     gamma: Option<V3>,
@@ -269,6 +269,13 @@ pub struct SimOutput {
 pub fn simulate(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions) -> Result<SimOutput> {
     sc.validate()?;
     controller.validate()?;
+    let n_steps = checked_steps(sc, controller, opts)?;
+    run(sc, controller, opts, n_steps)
+}
+
+/// The checks of [`simulate`] after validation: the grid, the recording
+/// size, the stability bound if asked for. Returns the number of steps.
+pub(crate) fn checked_steps(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions) -> Result<usize> {
     let n_steps = sc.check_grid(opts.dt)?;
     if opts.record_every > 0 {
         check_recording_size(n_steps, opts.record_every)?;
@@ -276,7 +283,7 @@ pub fn simulate(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions) -
     if opts.check_stability {
         stability::check_step(sc, controller, opts.dt)?;
     }
-    run(sc, controller, opts, n_steps)
+    Ok(n_steps)
 }
 
 /// Largest recording accepted, bytes: beyond it `record_every` is refused
@@ -302,119 +309,278 @@ fn check_recording_size(n_steps: usize, k: usize) -> Result<()> {
 }
 
 fn run(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions, n_steps: usize) -> Result<SimOutput> {
-    let dt = opts.dt;
-    let nominal = sc.nominal_plant();
-    let phases: Vec<(usize, Plant)> = sc
-        .plant_phases()
-        .into_iter()
-        .map(|(t, p)| Ok((on_grid("events.time", t, dt)?, p)))
-        .collect::<Result<_>>()?;
-    let on_step: Vec<usize> = sc
-        .disturbance
-        .t_on
-        .iter()
-        .map(|&t| on_grid("disturbance.t_on", t, dt))
-        .collect::<Result<_>>()?;
-    let law = controller.law();
-    let mut x = State {
-        q: V3::from(sc.initial.q),
-        qd: V3::from(sc.initial.qd),
-        u_f: V3::zeros(),
-        xc: law.initial_state(&nominal),
-        iae: V3::zeros(),
-        isv: V3::zeros(),
-    };
-    let settle_step = (sc.settle_time / dt - 1e-6).ceil().max(0.0) as usize;
-    let mut bm = BoundaryMetrics::new(settle_step, n_steps);
-    let k = opts.record_every;
-    let mut rec = (k > 0).then(|| Recording::with_capacity(n_steps / k + 1));
-    let mut phase = 0usize;
-    let mut status = Status::Ok;
-    let mut lp = Loop {
-        plant: &phases[0].1,
-        nominal: &nominal,
-        controller,
-        gamma: law.filter(),
-        held: None,
-    };
-    let measured = sc.measurement.mode == Mode::Measured;
-    let sample_every = if measured {
-        on_grid("measurement.sample_time", sc.measurement.sample_time, dt)?.max(1)
-    } else {
-        1
-    };
-    let ts = sample_every as f64 * dt;
-    let mut sensor = measured.then(|| Sensor::new(&sc.measurement, ts, opts.seed, opts.stream));
-    let mut signals = Signals::new(&sc.trajectory, &sc.disturbance, dt);
-    let mut n = 0usize;
-    while n < n_steps {
-        while phase + 1 < phases.len() && phases[phase + 1].0 <= n {
-            phase += 1;
+    let mut run = Run::new(sc, controller, opts, n_steps)?;
+    let mut signals = run.signals(sc);
+    run_lockstep(std::slice::from_mut(&mut run), &mut signals, opts.interrupt)?;
+    Ok(run.output())
+}
+
+/// One run advanced a step at a time: everything of [`simulate`] but the
+/// time signals, which the caller supplies, so that a batch can step many
+/// runs in lockstep with one [`Signals`] (see [`run_lockstep`]).
+///
+/// The physics of a step is written once, in [`Run::step`]; a single
+/// simulation and a batch both go through it, so their results are
+/// bit-identical.
+pub(crate) struct Run<'a> {
+    controller: &'a ControllerSpec,
+    nominal: Plant,
+    phases: Vec<(usize, PlantCoefficients)>,
+    phase: usize,
+    gamma: Option<V3>,
+    held: Option<V3>,
+    sensor: Option<Sensor>,
+    sample_every: usize,
+    scale: f64,
+    dt: f64,
+    n_steps: usize,
+    t_final: f64,
+    x: State,
+    bm: BoundaryMetrics,
+    record_every: usize,
+    rec: Option<Recording>,
+    steps: usize,
+    status: Option<Status>,
+    metrics: Metrics,
+}
+
+/// What decides a run's [`Signals`]: runs with equal keys can share one.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct SignalKey {
+    trajectory: crate::trajectory::Trajectory,
+    disturbance: crate::disturbance::Disturbance,
+    dt: f64,
+    n_steps: usize,
+}
+
+impl<'a> Run<'a> {
+    /// Set up a run of `n_steps` steps of `opts.dt` (already checked to be
+    /// on the scenario's grid). No allocation happens after this.
+    pub(crate) fn new(
+        sc: &Scenario,
+        controller: &'a ControllerSpec,
+        opts: &SimOptions,
+        n_steps: usize,
+    ) -> Result<Self> {
+        let dt = opts.dt;
+        let nominal = sc.nominal_plant();
+        let phases: Vec<(usize, PlantCoefficients)> = sc
+            .plant_phases()
+            .into_iter()
+            .map(|(t, p)| Ok((on_grid("events.time", t, dt)?, p.coefficients())))
+            .collect::<Result<_>>()?;
+        let law = controller.law();
+        let x = State {
+            q: V3::from(sc.initial.q),
+            qd: V3::from(sc.initial.qd),
+            u_f: V3::zeros(),
+            xc: law.initial_state(&nominal),
+            iae: V3::zeros(),
+            isv: V3::zeros(),
+        };
+        let settle_step = (sc.settle_time / dt - 1e-6).ceil().max(0.0) as usize;
+        let k = opts.record_every;
+        let measured = sc.measurement.mode == Mode::Measured;
+        let sample_every = if measured {
+            on_grid("measurement.sample_time", sc.measurement.sample_time, dt)?.max(1)
+        } else {
+            1
+        };
+        let ts = sample_every as f64 * dt;
+        Ok(Self {
+            controller,
+            nominal,
+            phases,
+            phase: 0,
+            gamma: law.filter(),
+            held: None,
+            sensor: measured.then(|| Sensor::new(&sc.measurement, ts, opts.seed, opts.stream)),
+            sample_every,
+            scale: sc.disturbance.scale,
+            dt,
+            n_steps,
+            t_final: sc.t_final,
+            x,
+            bm: BoundaryMetrics::new(settle_step, n_steps),
+            record_every: k,
+            rec: (k > 0).then(|| Recording::with_capacity(n_steps / k + 1)),
+            steps: 0,
+            status: None,
+            metrics: Metrics::nan(),
+        })
+    }
+
+    /// The time-signal generator of this run's scenario.
+    pub(crate) fn signals(&self, sc: &Scenario) -> Signals {
+        Signals::new(&sc.trajectory, &sc.disturbance, self.dt, self.on_steps(sc))
+    }
+
+    fn on_steps(&self, sc: &Scenario) -> Vec<usize> {
+        // Checked by `check_grid` before a run is set up.
+        sc.disturbance
+            .t_on
+            .iter()
+            .map(|&t| on_grid("disturbance.t_on", t, self.dt).unwrap_or(usize::MAX))
+            .collect()
+    }
+
+    /// The key of [`Run::signals`].
+    pub(crate) fn signal_key(&self, sc: &Scenario) -> SignalKey {
+        let mut disturbance = sc.disturbance.clone();
+        disturbance.scale = 1.0;
+        SignalKey {
+            trajectory: sc.trajectory.clone(),
+            disturbance,
+            dt: self.dt,
+            n_steps: self.n_steps,
         }
-        lp.plant = &phases[phase].1;
+    }
+
+    fn running(&self) -> bool {
+        self.status.is_none()
+    }
+
+    #[inline]
+    fn advance_phase(&mut self, n: usize) {
+        while self.phase + 1 < self.phases.len() && self.phases[self.phase + 1].0 <= n {
+            self.phase += 1;
+        }
+    }
+
+    #[inline]
+    fn looped(&self) -> Loop<'_> {
+        Loop {
+            plant: &self.phases[self.phase].1,
+            nominal: &self.nominal,
+            controller: self.controller,
+            gamma: self.gamma,
+            held: self.held,
+        }
+    }
+
+    /// Step `n` (from `t = n dt`), with the signals of that step.
+    #[inline]
+    fn step(&mut self, n: usize, nodes: &Nodes) {
+        let dt = self.dt;
+        self.advance_phase(n);
         let t = n as f64 * dt;
-        if let Some(sensor) = sensor.as_mut() {
-            if n % sample_every == 0 {
+        if let Some(sensor) = self.sensor.as_mut() {
+            if n % self.sample_every == 0 {
                 // Sample, run the law once, hold its output (ZOH).
-                let est = sensor.sample(&x.q);
-                let r = signals.current(&|_| false).0;
-                let (u, dxc) = lp.law_at(t, est.q, est.qd, est.qdd, &x.xc, &r);
-                x.xc += dxc * ts;
-                lp.held = Some(u);
+                let est = sensor.sample(&self.x.q);
+                let ts = self.sample_every as f64 * dt;
+                let lp = Loop {
+                    plant: &self.phases[self.phase].1,
+                    nominal: &self.nominal,
+                    controller: self.controller,
+                    gamma: self.gamma,
+                    held: None,
+                };
+                let (u, dxc) = lp.law_at(t, est.q, est.qd, est.qdd, &self.x.xc, &nodes.r[0]);
+                self.x.xc += dxc * ts;
+                self.held = Some(u);
             }
         }
-        let active = |i: usize| n >= on_step[i];
-        let nodes = signals.step(n, &active);
+        let scale = self.scale;
+        let lp = self.looped();
         let (x_next, out) = rk4_step_nodes(
-            |node, xs: &State| lp.rhs(t + 0.5 * dt * node as f64, xs, nodes.r[node], nodes.tau_d[node]),
-            &x,
+            |node, xs: &State| {
+                lp.rhs(
+                    t + 0.5 * dt * node as f64,
+                    xs,
+                    nodes.r[node],
+                    nodes.tau_d[node] * scale,
+                )
+            },
+            &self.x,
             dt,
         );
-        bm.observe(n, &out.e, &out.u_app);
-        if let Some(rec) = rec.as_mut() {
-            if n % k == 0 {
-                rec.push(t, &x, &out);
+        self.bm.observe(n, &out.e, &out.u_app);
+        if let Some(rec) = self.rec.as_mut() {
+            if n % self.record_every == 0 {
+                rec.push(t, &self.x, &out);
             }
         }
-        x = x_next;
-        n += 1;
-        if x.is_runaway() {
-            status = Status::Diverged { t: n as f64 * dt };
+        self.x = x_next;
+        self.steps = n + 1;
+        if self.x.is_runaway() {
+            self.status = Some(Status::Diverged {
+                t: self.steps as f64 * dt,
+            });
+        } else if self.steps == self.n_steps {
+            self.status = Some(Status::Ok);
+        }
+    }
+
+    /// Close a run after its last step: a finished run's signals at
+    /// `t_final` (`current`, the generator's output after the last step)
+    /// need one more evaluation of the right-hand side; a diverged run
+    /// keeps NaN metrics.
+    fn close(&mut self, current: (RefSample, V3)) {
+        if self.status != Some(Status::Ok) {
+            return;
+        }
+        let n = self.steps;
+        self.advance_phase(n);
+        let t = n as f64 * self.dt;
+        let (r, tau_d) = current;
+        let (_, out) = self.looped().rhs(t, &self.x, r, tau_d * self.scale);
+        self.bm.observe(n, &out.e, &out.u_app);
+        if let Some(rec) = self.rec.as_mut() {
+            if n % self.record_every == 0 {
+                rec.push(t, &self.x, &out);
+            }
+        }
+        self.metrics = self.bm.finish(self.x.iae, self.x.isv, self.t_final);
+    }
+
+    /// The result (after [`run_lockstep`]).
+    pub(crate) fn output(self) -> SimOutput {
+        SimOutput {
+            status: self.status.unwrap_or(Status::Ok),
+            metrics: self.metrics,
+            steps: self.steps,
+            state: self.x,
+            recording: self.rec,
+        }
+    }
+}
+
+/// Step every run in `runs` to its end, in lockstep, with the signals of
+/// one shared generator (the runs' [`SignalKey`]s must be equal). A run
+/// that diverges stops; the others go on.
+pub(crate) fn run_lockstep(
+    runs: &mut [Run<'_>],
+    signals: &mut Signals,
+    interrupt: Option<&(dyn Fn() -> bool + Sync)>,
+) -> Result<()> {
+    let n_steps = runs.first().map_or(0, |r| r.n_steps);
+    for run in runs.iter_mut() {
+        if n_steps == 0 {
+            run.status = Some(Status::Ok);
+        }
+    }
+    for n in 0..n_steps {
+        let nodes = signals.step(n);
+        let mut any = false;
+        for run in runs.iter_mut().filter(|r| r.running()) {
+            run.step(n, &nodes);
+            any = true;
+        }
+        if !any {
             break;
         }
-        if n % 8192 == 0 {
-            if let Some(stop) = opts.interrupt {
+        if (n + 1) % 8192 == 0 {
+            if let Some(stop) = interrupt {
                 if stop() {
                     return Err(Error::Interrupted);
                 }
             }
         }
     }
-    let metrics = match status {
-        Status::Ok => {
-            // Signals at t_final: one more evaluation of the right-hand side.
-            while phase + 1 < phases.len() && phases[phase + 1].0 <= n {
-                phase += 1;
-            }
-            lp.plant = &phases[phase].1;
-            let t = n as f64 * dt;
-            let (r, tau_d) = signals.current(&|i| n >= on_step[i]);
-            let (_, out) = lp.rhs(t, &x, r, tau_d);
-            bm.observe(n, &out.e, &out.u_app);
-            if let Some(rec) = rec.as_mut() {
-                if n % k == 0 {
-                    rec.push(t, &x, &out);
-                }
-            }
-            bm.finish(x.iae, x.isv, sc.t_final)
-        }
-        Status::Diverged { .. } => Metrics::nan(),
-    };
-    Ok(SimOutput {
-        status,
-        metrics,
-        steps: n,
-        state: x,
-        recording: rec,
-    })
+    let current = signals.current(n_steps);
+    for run in runs.iter_mut() {
+        run.close(current);
+    }
+    Ok(())
 }

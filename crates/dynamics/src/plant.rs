@@ -12,7 +12,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::actuator::Actuator;
-use crate::robot::{Manipulator, Scara};
+use crate::robot::{sgn, Manipulator, Scara, ScaraCoefficients};
 use crate::{M3, V3};
 
 /// Robot and actuators, voltage in, joint acceleration out.
@@ -55,9 +55,22 @@ impl Plant {
     /// (eq 5 solved for `qdd`).
     #[inline]
     pub fn acceleration(&self, q: &V3, qd: &V3, u_f: &V3, tau_d: &V3) -> V3 {
-        let t = self.torque_terms(q, qd);
-        let rhs = self.actuator.torque_per_volt().component_mul(u_f) - t.bias - tau_d;
-        solve_spd(&t.inertia, &rhs)
+        self.coefficients().acceleration(q, qd, u_f, tau_d)
+    }
+
+    /// Eq 5 in torque units with every constant folded: what the run loop
+    /// evaluates at each RK4 stage (computed once per plant phase).
+    pub fn coefficients(&self) -> PlantCoefficients {
+        let k = self.robot.coefficients();
+        let rotor = self.actuator.reflected_inertia();
+        PlantCoefficients {
+            inertia_const: [k.d11[0] + rotor[0], k.d12[0], k.d22 + rotor[1], k.d33 + rotor[2]],
+            inertia_cos: [k.d11[1], k.d12[1]],
+            coriolis: k,
+            damping: V3::from(self.robot.viscous) + self.actuator.reflected_damping(),
+            coulomb: V3::from(self.robot.coulomb),
+            torque_per_volt: self.actuator.torque_per_volt(),
+        }
     }
 
     /// `M_H = Kt^-1 (N^-1 M + N Jm)` (eq 5).
@@ -95,11 +108,83 @@ impl Plant {
     }
 }
 
-/// Solve `A x = b` for a symmetric positive definite 3x3 `A`; falls back to
-/// LU if Cholesky fails (then a singular `A` gives non-finite `x`, which the
-/// run loop reports as divergence).
+/// Eq 5 of a SCARA plant with its constants folded ([`Plant::coefficients`]):
+///
+/// ```text
+/// (M(q2) + N^2 Jm) qdd = N Kt u_f - C(q2, qd) qd - (v + N^2 Dm) qd - p sgn(qd) - tau_d
+/// ```
+///
+/// with the inertia's 2x2 + 1 block structure solved in closed form
+/// (gravity is zero: the SCARA's joint axes are vertical). About 40 flops
+/// and one `sin_cos` per evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantCoefficients {
+    /// `D11 + N1^2 Jm1`, `D12`, `D22 + N2^2 Jm2`, `D33 + N3^2 Jm3` at `cos q2 = 0`.
+    inertia_const: [f64; 4],
+    /// The `cos q2` parts of `D11` and `D12`.
+    inertia_cos: [f64; 2],
+    /// The robot's coefficients (for `C`).
+    coriolis: ScaraCoefficients,
+    /// Viscous friction plus reflected rotor damping, `v + N^2 Dm`.
+    damping: V3,
+    /// Coulomb friction `p`.
+    coulomb: V3,
+    /// `N Kt`.
+    torque_per_volt: V3,
+}
+
+impl PlantCoefficients {
+    /// Joint acceleration for voltage `u_f` and disturbance torque `tau_d`.
+    #[inline]
+    pub fn acceleration(&self, q: &V3, qd: &V3, u_f: &V3, tau_d: &V3) -> V3 {
+        let (s2, c2) = q[1].sin_cos();
+        let [a11, a12, a22, a33] = self.inertia_const;
+        let a11 = a11 + self.inertia_cos[0] * c2;
+        let a12 = a12 + self.inertia_cos[1] * c2;
+        let (c11, c12, c21) = self.coriolis.coriolis_entries(s2, qd);
+        let c_qd = V3::new(c11 * qd[0] + c12 * qd[1], c21 * qd[0], 0.0);
+        let friction = self.damping.component_mul(qd) + self.coulomb.component_mul(&qd.map(sgn));
+        let b = self.torque_per_volt.component_mul(u_f) - c_qd - friction - tau_d;
+        // Cramer on the 2x2 block; M + N^2 Jm is positive definite for
+        // valid parameters, so det > 0 (a NaN state propagates as NaN).
+        let det = a11 * a22 - a12 * a12;
+        V3::new(
+            (a22 * b[0] - a12 * b[1]) / det,
+            (a11 * b[1] - a12 * b[0]) / det,
+            b[2] / a33,
+        )
+    }
+}
+
+/// Solve `A x = b` for a symmetric positive definite 3x3 `A`.
+///
+/// A SCARA's inertia has the block structure `[[a, b, 0], [b, d, 0], [0, 0, c]]`
+/// (joint 3 is decoupled); that case is solved in closed form (2x2 by
+/// Cramer's rule plus one division, ~12 flops instead of a Cholesky
+/// factorisation). Any other matrix goes through Cholesky, and LU if that
+/// fails. A matrix that is not positive definite gives non-finite `x`,
+/// which the run loop reports as divergence.
 #[inline]
 pub fn solve_spd(a: &M3, b: &V3) -> V3 {
+    if a[(0, 2)] == 0.0 && a[(1, 2)] == 0.0 && a[(2, 0)] == 0.0 && a[(2, 1)] == 0.0 && a[(0, 1)] == a[(1, 0)]
+    {
+        let (a11, a12, a22, a33) = (a[(0, 0)], a[(0, 1)], a[(1, 1)], a[(2, 2)]);
+        let det = a11 * a22 - a12 * a12;
+        if a11 > 0.0 && det > 0.0 && a33 > 0.0 {
+            return V3::new(
+                (a22 * b[0] - a12 * b[1]) / det,
+                (a11 * b[1] - a12 * b[0]) / det,
+                b[2] / a33,
+            );
+        }
+        return V3::repeat(f64::NAN);
+    }
+    solve_general(a, b)
+}
+
+/// Cholesky, then LU: the solve for inertia matrices without the SCARA's
+/// block structure.
+pub fn solve_general(a: &M3, b: &V3) -> V3 {
     match a.cholesky() {
         Some(ch) => ch.solve(b),
         None => a.lu().solve(b).unwrap_or(V3::repeat(f64::NAN)),
@@ -127,5 +212,65 @@ mod tests {
         // M_H is not symmetric (NOTES 2).
         let mh = p.mass_matrix_h(&q);
         assert!((mh - mh.transpose()).abs().max() > 0.1);
+    }
+
+    /// The folded fast path agrees with the matrices of eq 5 solved by
+    /// Cholesky, both readings of the model.
+    #[test]
+    fn coefficient_form_agrees_with_matrix_form() {
+        use crate::robot::ModelVariant;
+        for variant in [ModelVariant::Consistent, ModelVariant::AsPrinted] {
+            let p = Plant {
+                robot: Scara {
+                    variant,
+                    mass: [1.3, 0.7, 0.45],
+                    ..Scara::default()
+                },
+                actuator: Actuator::default(),
+            };
+            for k in 0..30 {
+                let x = k as f64;
+                let q = V3::new(0.3 * x, (0.7 * x).sin() * 2.0, -0.1 * x);
+                let qd = V3::new((1.3 * x).cos(), -(0.4 * x).sin() * 2.0, 0.5 - 0.05 * x);
+                let uf = V3::new(3.0 - 0.2 * x, 1.0, -2.0);
+                let td = V3::new(0.5, -0.25, 1.0);
+                let t = p.torque_terms(&q, &qd);
+                let want = solve_general(
+                    &t.inertia,
+                    &(p.actuator.torque_per_volt().component_mul(&uf) - t.bias - td),
+                );
+                let got = p.acceleration(&q, &qd, &uf, &td);
+                assert!(
+                    (got - want).abs().max() <= 1e-12 * (1.0 + want.abs().max()),
+                    "{got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn block_solve_agrees_with_cholesky() {
+        let p = Plant {
+            robot: Scara::default(),
+            actuator: Actuator::default(),
+        };
+        for k in 0..40 {
+            let q = V3::new(0.0, 0.17 * k as f64, 0.0);
+            let a = p.inertia(&q);
+            let b = V3::new(1.0 - 0.1 * k as f64, 0.5, -2.0);
+            let x = solve_spd(&a, &b);
+            let y = solve_general(&a, &b);
+            assert!((x - y).abs().max() <= 1e-13 * y.abs().max(), "{x} vs {y}");
+            assert!((a * x - b).abs().max() < 1e-12);
+        }
+        // Not positive definite: non-finite, so the run reports divergence.
+        let bad = M3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        assert!(solve_spd(&bad, &V3::new(1.0, 1.0, 1.0))
+            .iter()
+            .any(|v| !v.is_finite()));
+        // A full matrix takes the general path.
+        let full = M3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0);
+        let b = V3::new(1.0, -1.0, 2.0);
+        assert!((full * solve_spd(&full, &b) - b).abs().max() < 1e-14);
     }
 }

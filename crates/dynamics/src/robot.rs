@@ -122,75 +122,121 @@ impl Scara {
     #[inline]
     pub fn mass_and_coriolis_torque(&self, q: &V3, qd: &V3) -> (M3, V3) {
         let (s2, c2) = q[1].sin_cos();
-        let m = self.mass_matrix_cs(c2);
-        let c = self.coriolis_cs(s2, qd);
-        (m, c * qd)
+        let k = self.coefficients();
+        (k.mass_matrix(c2), k.coriolis(s2, qd) * qd)
     }
 
-    #[inline]
-    fn mass_matrix_cs(&self, c2: f64) -> M3 {
+    /// Eqs 53-58 in coefficient form (the one place they are written).
+    ///
+    /// `M` depends on `q2` only and `C` on `q2, qd1, qd2` only:
+    ///
+    /// ```text
+    /// D11 = d11[0] + d11[1] cos q2     D12 = d12[0] + d12[1] cos q2
+    /// D22 = d22                        D33 = d33
+    /// C11 = c11 sin q2 qd2             C12 = sin q2 (c12[0] qd1 + c12[1] qd2)
+    /// C21 = c21 sin q2 qd1             every other entry 0
+    /// ```
+    pub fn coefficients(&self) -> ScaraCoefficients {
         let [m1, m2, m3] = self.mass;
         let [l1, l2, l3] = self.length;
-        // The m3 terms carry cos(q2) only in the consistent reading (NOTES 1).
-        let c2_m3 = match self.variant {
-            ModelVariant::Consistent => c2,
-            ModelVariant::AsPrinted => 1.0,
-        };
-        let d11 = l1 * l1 * m1 / 3.0
-            + (l1 * l1 + l1 * l2 * c2 + l2 * l2 / 3.0) * m2
-            + (l1 * l1 + 2.0 * l1 * l2 * c2_m3 + l2 * l2) * m3; // eq 53
-        let d12 = -(0.5 * l1 * l2 * c2 + l2 * l2 / 3.0) * m2 - (l1 * l2 * c2_m3 + l2 * l2) * m3; // eq 54
-        let d22 = l2 * l2 * m2 / 3.0 + l2 * l2 * m3; // eq 55
+        let (l11, l12, l22) = (l1 * l1, l1 * l2, l2 * l2);
+        let d22 = l22 * m2 / 3.0 + l22 * m3; // eq 55
         let d33 = self.d33_coeff * m3 * l3 * l3;
-        M3::new(d11, d12, 0.0, d12, d22, 0.0, 0.0, 0.0, d33)
-    }
-
-    #[inline]
-    fn coriolis_cs(&self, s2: f64, qd: &V3) -> M3 {
-        let [_, m2, m3] = self.mass;
-        let [l1, l2, _] = self.length;
-        let (qd1, qd2) = (qd[0], qd[1]);
         match self.variant {
             ModelVariant::Consistent => {
-                // Christoffel symbols of the first kind of eqs 53-55 with
-                // cos(q2) restored. M depends on q2 only, with
-                // dD11/dq2 = h, dD12/dq2 = -h/2, dD22/dq2 = 0, where
-                // h = -(m2 + 2 m3) l1 l2 sin(q2). Then
+                // cos(q2) restored in the m3 terms of eqs 53-54 (NOTES 1), and
+                // C the Christoffel symbols of the first kind of M: with
+                // dD11/dq2 = h, dD12/dq2 = -h/2, dD22/dq2 = 0 and
+                // h = -(m2 + 2 m3) l1 l2 sin(q2),
                 //   C11 = h/2 qd2, C12 = h/2 (qd1 - qd2), C21 = -h/2 qd1, C22 = 0,
-                // and dM/dt - 2C is skew-symmetric.
-                let h = -(m2 + 2.0 * m3) * l1 * l2 * s2;
-                M3::new(
-                    0.5 * h * qd2,
-                    0.5 * h * (qd1 - qd2),
-                    0.0,
-                    -0.5 * h * qd1,
-                    0.0,
-                    0.0,
-                    0.0,
-                    0.0,
-                    0.0,
-                )
+                // so dM/dt - 2C is skew-symmetric.
+                let half_h = -0.5 * (m2 + 2.0 * m3) * l12;
+                ScaraCoefficients {
+                    d11: [
+                        l11 * m1 / 3.0 + (l11 + l22 / 3.0) * m2 + (l11 + l22) * m3,
+                        l12 * m2 + 2.0 * l12 * m3,
+                    ],
+                    d12: [-(l22 / 3.0) * m2 - l22 * m3, -0.5 * l12 * m2 - l12 * m3],
+                    d22,
+                    d33,
+                    c11: half_h,
+                    c12: [half_h, -half_h],
+                    c21: -half_h,
+                }
             }
-            ModelVariant::AsPrinted => {
-                let a = l1 * l2 * s2;
-                let c11 = -a * qd2 * m2 - 2.0 * a * qd2 * m3; // eq 56
-                let c12 = -0.5 * a * qd2 * m2 - a * qd2 * m3; // eq 57
-                let c21 = -0.5 * a * qd1 * m2 - a * qd1 * m3; // eq 58
-                M3::new(c11, c12, 0.0, c21, 0.0, 0.0, 0.0, 0.0, 0.0)
-            }
+            ModelVariant::AsPrinted => ScaraCoefficients {
+                // eq 53-54 with the m3 terms' cos(q2) missing, as printed
+                d11: [
+                    l11 * m1 / 3.0 + (l11 + l22 / 3.0) * m2 + (l11 + 2.0 * l12 + l22) * m3,
+                    l12 * m2,
+                ],
+                d12: [-(l22 / 3.0) * m2 - (l12 + l22) * m3, -0.5 * l12 * m2],
+                d22,
+                d33,
+                c11: -(m2 + 2.0 * m3) * l12,        // eq 56
+                c12: [0.0, -(0.5 * m2 + m3) * l12], // eq 57
+                c21: -(0.5 * m2 + m3) * l12,        // eq 58
+            },
         }
+    }
+}
+
+/// The coefficients of [`Scara::coefficients`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScaraCoefficients {
+    /// `D11 = d11[0] + d11[1] cos q2` (eq 53).
+    pub d11: [f64; 2],
+    /// `D12 = D21 = d12[0] + d12[1] cos q2` (eq 54).
+    pub d12: [f64; 2],
+    /// `D22` (eq 55).
+    pub d22: f64,
+    /// `D33`.
+    pub d33: f64,
+    /// `C11 = c11 sin q2 qd2` (eq 56).
+    pub c11: f64,
+    /// `C12 = sin q2 (c12[0] qd1 + c12[1] qd2)` (eq 57).
+    pub c12: [f64; 2],
+    /// `C21 = c21 sin q2 qd1` (eq 58).
+    pub c21: f64,
+}
+
+impl ScaraCoefficients {
+    /// `M(q)` given `cos q2`.
+    #[inline]
+    pub fn mass_matrix(&self, c2: f64) -> M3 {
+        let d11 = self.d11[0] + self.d11[1] * c2;
+        let d12 = self.d12[0] + self.d12[1] * c2;
+        M3::new(d11, d12, 0.0, d12, self.d22, 0.0, 0.0, 0.0, self.d33)
+    }
+
+    /// `C(q, qd)` given `sin q2`.
+    #[inline]
+    pub fn coriolis(&self, s2: f64, qd: &V3) -> M3 {
+        let (c11, c12, c21) = self.coriolis_entries(s2, qd);
+        M3::new(c11, c12, 0.0, c21, 0.0, 0.0, 0.0, 0.0, 0.0)
+    }
+
+    /// `C11, C12, C21`, the only non-zero entries of `C`.
+    #[inline]
+    pub fn coriolis_entries(&self, s2: f64, qd: &V3) -> (f64, f64, f64) {
+        let (qd1, qd2) = (qd[0], qd[1]);
+        (
+            self.c11 * s2 * qd2,
+            s2 * (self.c12[0] * qd1 + self.c12[1] * qd2),
+            self.c21 * s2 * qd1,
+        )
     }
 }
 
 impl Manipulator for Scara {
     /// Eqs 53-55 (with NOTES 1's reading for the `consistent` variant).
     fn mass_matrix(&self, q: &V3) -> M3 {
-        self.mass_matrix_cs(q[1].cos())
+        self.coefficients().mass_matrix(q[1].cos())
     }
 
     /// Eqs 56-58 as printed, or the Christoffel matrix of `M` (consistent).
     fn coriolis(&self, q: &V3, qd: &V3) -> M3 {
-        self.coriolis_cs(q[1].sin(), qd)
+        self.coefficients().coriolis(q[1].sin(), qd)
     }
 
     /// SCARA joint axes are vertical: `G = 0` (NOTES 1).

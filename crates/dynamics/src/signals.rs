@@ -51,39 +51,80 @@ impl Term {
     }
 }
 
+/// Coefficients of one reference term: `a`, `a w`, `a w^2`, computed in
+/// the order of [`Trajectory::sample`] (`(a w) c`, `((a w) w) s`), so the
+/// products round the same way.
+#[derive(Debug, Clone, Copy)]
+struct RefCoef {
+    joint: usize,
+    a: f64,
+    aw: f64,
+    aw2: f64,
+}
+
 /// The reference and the disturbance terms at the three RK4 nodes of a step.
 #[derive(Debug, Clone, Copy)]
 pub struct Nodes {
     /// Reference at `t`, `t + h/2`, `t + h`.
     pub r: [RefSample; 3],
-    /// Disturbance torque (terms active in this step) at the same times.
+    /// Disturbance torque of the terms active in this step, **before**
+    /// `disturbance.scale` (each run applies its own scale, so runs that
+    /// differ only in the scale share these nodes), at the same times.
     pub tau_d: [V3; 3],
 }
 
-/// Generator of [`Nodes`] step after step.
+/// Generator of [`Nodes`] step after step. It depends on the trajectory,
+/// the disturbance (but its scale), the step and the switch-on steps only,
+/// which is what lets a batch share one generator across samples.
 #[derive(Debug, Clone)]
-pub struct Signals<'a> {
-    traj: &'a Trajectory,
-    dist: &'a Disturbance,
-    traj_terms: Vec<Term>,
+pub struct Signals {
+    offset: V3,
+    ref_coef: Vec<RefCoef>,
+    ref_terms: Vec<Term>,
+    dist_amp: Vec<V3>,
     dist_terms: Vec<Term>,
+    on_step: Vec<usize>,
     h: f64,
 }
 
-impl<'a> Signals<'a> {
-    /// For step `h`, anchored at `t = 0`.
-    pub fn new(traj: &'a Trajectory, dist: &'a Disturbance, h: f64) -> Self {
-        let traj_terms = (0..traj.amplitude.len())
+impl Signals {
+    /// For step `h`, anchored at `t = 0`; disturbance term `k` is active
+    /// in the steps `n >= on_step[k]`.
+    pub fn new(traj: &Trajectory, dist: &Disturbance, h: f64, on_step: Vec<usize>) -> Self {
+        let k = traj.terms();
+        let ref_coef = (0..traj.amplitude.len())
+            .map(|i| {
+                let (a, w) = (traj.amplitude[i], traj.omega[i]);
+                RefCoef {
+                    joint: i / k.max(1),
+                    a,
+                    aw: a * w,
+                    aw2: a * w * w,
+                }
+            })
+            .collect();
+        let ref_terms = (0..traj.amplitude.len())
             .map(|i| Term::new(traj.omega[i], traj.phase[i], h))
+            .collect();
+        let dist_amp = (0..dist.terms())
+            .map(|k| {
+                V3::new(
+                    dist.amplitude[3 * k],
+                    dist.amplitude[3 * k + 1],
+                    dist.amplitude[3 * k + 2],
+                )
+            })
             .collect();
         let dist_terms = (0..dist.terms())
             .map(|k| Term::new(dist.omega[k], dist.phase[k], h))
             .collect();
         let mut s = Self {
-            traj,
-            dist,
-            traj_terms,
+            offset: V3::from(traj.offset),
+            ref_coef,
+            ref_terms,
+            dist_amp,
             dist_terms,
+            on_step,
             h,
         };
         s.anchor(0.0);
@@ -91,70 +132,62 @@ impl<'a> Signals<'a> {
     }
 
     fn anchor(&mut self, t: f64) {
-        for term in self.traj_terms.iter_mut().chain(self.dist_terms.iter_mut()) {
+        for term in self.ref_terms.iter_mut().chain(self.dist_terms.iter_mut()) {
             term.anchor(t);
         }
     }
 
-    fn sample(&self, active: &dyn Fn(usize) -> bool) -> (RefSample, V3) {
-        let tr = self.traj;
-        let k = tr.terms();
+    #[inline]
+    fn sample(&self, n: usize) -> (RefSample, V3) {
         let mut r = RefSample {
-            q: V3::from(tr.offset),
+            q: self.offset,
             qd: V3::zeros(),
             qdd: V3::zeros(),
         };
-        for j in 0..3 {
-            for i in j * k..(j + 1) * k {
-                let (a, term) = (tr.amplitude[i], &self.traj_terms[i]);
-                r.q[j] += a * term.s;
-                r.qd[j] += a * term.w * term.c;
-                r.qdd[j] -= a * term.w * term.w * term.s;
-            }
+        for (c, term) in self.ref_coef.iter().zip(&self.ref_terms) {
+            r.q[c.joint] += c.a * term.s;
+            r.qd[c.joint] += c.aw * term.c;
+            r.qdd[c.joint] -= c.aw2 * term.s;
         }
-        let d = self.dist;
         let mut tau = V3::zeros();
-        for (kk, term) in self.dist_terms.iter().enumerate() {
-            if active(kk) {
-                tau += V3::new(
-                    d.amplitude[3 * kk],
-                    d.amplitude[3 * kk + 1],
-                    d.amplitude[3 * kk + 2],
-                ) * term.s;
+        for ((amp, term), &on) in self.dist_amp.iter().zip(&self.dist_terms).zip(&self.on_step) {
+            if n >= on {
+                tau += amp * term.s;
             }
         }
-        (r, tau * d.scale)
+        (r, tau)
     }
 
     fn rotate(&mut self) {
-        for term in self.traj_terms.iter_mut().chain(self.dist_terms.iter_mut()) {
+        for term in self.ref_terms.iter_mut().chain(self.dist_terms.iter_mut()) {
             term.rotate();
         }
     }
 
-    /// The nodes of step `n` (whose start time is `n h`), with the
-    /// disturbance terms for which `active(k)`; leaves the generator at the
-    /// start of step `n + 1`. Steps must be asked for in order.
+    /// The nodes of step `n` (whose start time is `n h`); leaves the
+    /// generator at the start of step `n + 1`. Steps must be asked for in
+    /// order.
     #[inline]
-    pub fn step(&mut self, n: usize, active: &dyn Fn(usize) -> bool) -> Nodes {
+    pub fn step(&mut self, n: usize) -> Nodes {
         if n % ANCHOR_EVERY == 0 && n > 0 {
             self.anchor(n as f64 * self.h);
         }
-        let (r0, d0) = self.sample(active);
+        let (r0, d0) = self.sample(n);
         self.rotate();
-        let (r1, d1) = self.sample(active);
+        let (r1, d1) = self.sample(n);
         self.rotate();
-        let (r2, d2) = self.sample(active);
+        let (r2, d2) = self.sample(n);
         Nodes {
             r: [r0, r1, r2],
             tau_d: [d0, d1, d2],
         }
     }
 
-    /// The reference and disturbance at the current node (the start of
-    /// the next step, or `t_final` after the last).
-    pub fn current(&self, active: &dyn Fn(usize) -> bool) -> (RefSample, V3) {
-        self.sample(active)
+    /// The reference and the unscaled disturbance at the current node,
+    /// with the terms active at step `n` (after the last step: the signals
+    /// at `t_final`, `n = n_steps`).
+    pub fn current(&self, n: usize) -> (RefSample, V3) {
+        self.sample(n)
     }
 }
 
@@ -167,10 +200,10 @@ mod tests {
         let traj = Trajectory::default();
         let dist = Disturbance::default();
         let h = 1e-4;
-        let mut sig = Signals::new(&traj, &dist, h);
+        let mut sig = Signals::new(&traj, &dist, h, vec![0; dist.terms()]);
         let mut worst: f64 = 0.0;
         for n in 0..5000 {
-            let nodes = sig.step(n, &|_| true);
+            let nodes = sig.step(n);
             for (i, dt) in [0.0, 0.5, 1.0].iter().enumerate() {
                 let t = (n as f64 + dt) * h;
                 let exact = traj.sample(t);

@@ -179,6 +179,11 @@ pub fn step_bound(sc: &Scenario, controller: &ControllerSpec) -> StepBound {
         for (phase, (_, plant)) in phases.iter().enumerate() {
             let a = jacobian(plant, &gains, gamma, &q);
             for lambda in eigenvalues(&a, gamma.is_some()) {
+                // max_step_for(lambda) <= 3 / |lambda|: a mode that slow
+                // cannot lower the bound, so its ray is not scanned.
+                if 3.0 / lambda.norm() >= best.max_dt {
+                    continue;
+                }
                 let h = max_step_for(lambda);
                 if h < best.max_dt {
                     best = StepBound {

@@ -7,7 +7,7 @@
 
 use rayon::prelude::*;
 
-use crate::closed_loop::{simulate, SimOptions, Status};
+use crate::closed_loop::{checked_steps, run_lockstep, Run, SimOptions, Status};
 use crate::controllers::ControllerSpec;
 use crate::error::{Error, Result};
 use crate::metrics::Metrics;
@@ -150,34 +150,116 @@ pub fn run_batch_seeded(
     seed: u64,
     first_index: u64,
 ) -> Vec<Row> {
-    (0..overrides.n_samples())
+    let n = overrides.n_samples();
+    // Blocks small enough to keep every thread busy, large enough to share
+    // the time signals; the block size does not change any result.
+    let block = (n / (4 * rayon::current_num_threads().max(1))).clamp(1, LOCKSTEP_BLOCK);
+    let job = Job {
+        base,
+        controller,
+        overrides,
+        dt,
+        check_stability,
+        interrupt,
+        seed,
+        first_index,
+    };
+    (0..n.div_ceil(block))
         .into_par_iter()
-        .map(|i| {
-            let res = overrides.scenario(base, i).and_then(|sc| {
-                let mut opts = SimOptions::new(dt);
-                opts.interrupt = interrupt;
-                opts.check_stability = check_stability;
-                opts.seed = seed;
-                opts.stream = first_index + i as u64;
-                simulate(&sc, controller, &opts)
-            });
-            match res {
-                Ok(out) => Row {
-                    outcome: Ok(out.status),
-                    metrics: out.metrics,
-                },
-                Err(e) => Row {
-                    outcome: Err(e),
-                    metrics: Metrics::nan(),
-                },
-            }
-        })
+        .flat_map_iter(|b| job.block(b * block..((b + 1) * block).min(n)))
         .collect()
+}
+
+/// Most samples stepped in lockstep by one thread, sharing one generator
+/// of the reference and disturbance (their states fit in L1).
+pub const LOCKSTEP_BLOCK: usize = 16;
+
+struct Job<'a> {
+    base: &'a Scenario,
+    controller: &'a ControllerSpec,
+    overrides: &'a Overrides,
+    dt: f64,
+    check_stability: bool,
+    interrupt: Option<&'a (dyn Fn() -> bool + Sync)>,
+    seed: u64,
+    first_index: u64,
+}
+
+impl Job<'_> {
+    /// Rows of the samples in `range`: invalid samples are reported in
+    /// their rows; the valid ones run in lockstep, one group per distinct
+    /// set of time signals (a sweep that overrides no trajectory or
+    /// disturbance parameter but the scale has one group).
+    fn block(&self, range: std::ops::Range<usize>) -> Vec<Row> {
+        let start = range.start;
+        let mut rows: Vec<Option<Row>> = vec![None; range.len()];
+        let scenarios: Vec<Result<Scenario>> = range
+            .clone()
+            .map(|i| {
+                self.controller.validate()?;
+                self.overrides.scenario(self.base, i)
+            })
+            .collect();
+        let mut runs = Vec::new();
+        for (i, sc) in range.zip(&scenarios) {
+            let mut opts = SimOptions::new(self.dt);
+            opts.check_stability = self.check_stability;
+            opts.seed = self.seed;
+            opts.stream = self.first_index + i as u64;
+            let prepared = sc.as_ref().map_err(Clone::clone).and_then(|sc| {
+                let n_steps = checked_steps(sc, self.controller, &opts)?;
+                let run = Run::new(sc, self.controller, &opts, n_steps)?;
+                Ok((i, run.signal_key(sc), run, sc))
+            });
+            match prepared {
+                Ok(p) => runs.push(p),
+                Err(e) => rows[i - start] = Some(Row::failed(e)),
+            }
+        }
+        while let Some(first) = runs.first() {
+            let key = first.1.clone();
+            let mut signals = first.2.signals(first.3);
+            let (mut group, rest): (Vec<_>, Vec<_>) = runs.into_iter().partition(|r| r.1 == key);
+            runs = rest;
+            let mut group_runs: Vec<Run> = Vec::with_capacity(group.len());
+            let mut index = Vec::with_capacity(group.len());
+            for (i, _, run, _) in group.drain(..) {
+                index.push(i);
+                group_runs.push(run);
+            }
+            let done = run_lockstep(&mut group_runs, &mut signals, self.interrupt);
+            for (i, run) in index.into_iter().zip(group_runs) {
+                rows[i - start] = Some(match &done {
+                    Ok(()) => {
+                        let out = run.output();
+                        Row {
+                            outcome: Ok(out.status),
+                            metrics: out.metrics,
+                        }
+                    }
+                    Err(e) => Row::failed(e.clone()),
+                });
+            }
+        }
+        rows.into_iter()
+            .map(|r| r.expect("every sample of the block has a row"))
+            .collect()
+    }
+}
+
+impl Row {
+    fn failed(error: Error) -> Self {
+        Row {
+            outcome: Err(error),
+            metrics: Metrics::nan(),
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::closed_loop::simulate;
 
     #[test]
     fn thread_count_does_not_change_results() {
@@ -197,6 +279,70 @@ mod tests {
         let (a, b) = (run(1), run(2));
         assert_eq!(a, b);
         assert!(a.iter().all(|r| r.outcome == Ok(Status::Ok)));
+    }
+
+    /// The lockstep batch goes through the same step code as `simulate`:
+    /// rows must equal single runs bit for bit, whatever the block size,
+    /// with samples that share the time signals (masses, scale), samples
+    /// that do not (a trajectory offset), one that diverges and one that is
+    /// invalid, all in one batch.
+    #[test]
+    fn batch_rows_equal_single_runs_bit_for_bit() {
+        let mut base = Scenario::paper();
+        base.t_final = 0.4;
+        let n = 40;
+        let paths: Vec<String> = ["robot.mass[2]", "disturbance.scale", "trajectory.offset[0]"]
+            .iter()
+            .map(|p| p.to_string())
+            .collect();
+        let mut m3: Vec<f64> = (0..n).map(|i| 0.3 + 0.02 * i as f64).collect();
+        m3[7] = -1.0; // invalid
+        m3[11] = 1e-3; // too light for dt = 5e-4: diverges
+        let scale: Vec<f64> = (0..n).map(|i| 0.5 + 0.05 * i as f64).collect();
+        let offset: Vec<f64> = (0..n).map(|i| if i % 3 == 0 { 0.3 } else { 0.25 }).collect();
+        let ov = Overrides::new(&base, &paths, vec![m3, scale, offset], n).unwrap();
+        let dt = 5e-4;
+        for name in ["pid_smc", "ctc", "smc", "iosmc"] {
+            let c = ControllerSpec::by_name(name).unwrap();
+            let single: Vec<Row> = (0..n)
+                .map(|i| {
+                    let mut opts = SimOptions::new(dt);
+                    opts.check_stability = false;
+                    match ov.scenario(&base, i).and_then(|sc| simulate(&sc, &c, &opts)) {
+                        Ok(out) => Row {
+                            outcome: Ok(out.status),
+                            metrics: out.metrics,
+                        },
+                        Err(e) => Row::failed(e),
+                    }
+                })
+                .collect();
+            assert!(single[7].outcome.is_err());
+            if name == "pid_smc" {
+                assert!(
+                    matches!(single[11].outcome, Ok(Status::Diverged { .. })),
+                    "{:?}",
+                    single[11].outcome
+                );
+            }
+            assert_eq!(single[0].outcome, Ok(Status::Ok));
+            for threads in [1, 2, 7] {
+                let rows = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| run_batch(&base, &c, &ov, dt, false, None));
+                // NaN != NaN, so compare the bits.
+                for (i, (a, b)) in rows.iter().zip(&single).enumerate() {
+                    assert_eq!(a.outcome, b.outcome, "{name} sample {i}");
+                    let bits = |r: &Row| {
+                        let m = r.metrics;
+                        [m.iae, m.isv, m.max_error, m.chattering].map(|v| v.map(f64::to_bits))
+                    };
+                    assert_eq!(bits(a), bits(b), "{name} sample {i} threads {threads}");
+                }
+            }
+        }
     }
 
     #[test]

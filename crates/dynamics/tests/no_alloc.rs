@@ -1,0 +1,84 @@
+//! No heap allocation in the RK4 loop (issue 5): a counting global
+//! allocator sees the same number of allocations for a run of 30,100 steps
+//! and of 35,000 steps, for every law, for a single run and for a batch. All
+//! allocation happens in set-up (plant phases, signal generators, rows).
+//!
+//! This file is its own test binary with one test, so no other test
+//! allocates concurrently.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use dynamics::sweep::{run_batch, Overrides};
+use dynamics::{simulate, ControllerSpec, Scenario, SimOptions};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator unchanged; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    f();
+    ALLOCATIONS.load(Ordering::SeqCst) - before
+}
+
+#[test]
+fn rk4_loop_does_not_allocate() {
+    let dt = 1e-4;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    for name in ["pid_smc", "ctc", "smc", "iosmc"] {
+        let c = ControllerSpec::by_name(name).unwrap();
+        let count = |t_final: f64, measured: bool| {
+            let mut sc = Scenario::paper();
+            sc.t_final = t_final;
+            if measured {
+                sc.measurement.mode = dynamics::measurement::Mode::Measured;
+                sc.measurement.noise_std = [1e-4; 3];
+            }
+            let mut opts = SimOptions::new(dt);
+            opts.check_stability = false;
+            let single = allocations(|| {
+                simulate(&sc, &c, &opts).unwrap();
+            });
+            let masses: Vec<f64> = (0..8).map(|i| 0.8 + 0.05 * i as f64).collect();
+            let ov = Overrides::new(&sc, &["robot.mass[0]".to_string()], vec![masses], 8).unwrap();
+            let batch = allocations(|| {
+                pool.install(|| run_batch(&sc, &c, &ov, dt, false, None));
+            });
+            (single, batch)
+        };
+        for measured in [false, true] {
+            // Both horizons hold every switch and the event at 3 s, so the
+            // set-up is the same and only the number of steps differs.
+            count(3.01, measured); // warm-up: first-use initialisation allocates
+            let short = count(3.01, measured);
+            let long = count(3.5, measured);
+            assert_eq!(
+                short, long,
+                "{name} (measured {measured}): allocations (single, batch) grow with the steps"
+            );
+            assert!(short.0 > 0, "the counter counts");
+        }
+    }
+}
