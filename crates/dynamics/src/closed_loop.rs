@@ -327,6 +327,10 @@ pub(crate) struct Run<'a> {
     nominal: Plant,
     phases: Vec<(usize, PlantCoefficients)>,
     phase: usize,
+    /// `phases[phase].1`, copied so the stages read it without indexing.
+    plant: PlantCoefficients,
+    /// First step of the next phase (`usize::MAX` after the last).
+    next_phase_step: usize,
     gamma: Option<V3>,
     held: Option<V3>,
     sensor: Option<Sensor>,
@@ -390,6 +394,8 @@ impl<'a> Run<'a> {
         Ok(Self {
             controller,
             nominal,
+            plant: phases[0].1,
+            next_phase_step: phases.get(1).map_or(usize::MAX, |p| p.0),
             phases,
             phase: 0,
             gamma: law.filter(),
@@ -442,15 +448,17 @@ impl<'a> Run<'a> {
 
     #[inline]
     fn advance_phase(&mut self, n: usize) {
-        while self.phase + 1 < self.phases.len() && self.phases[self.phase + 1].0 <= n {
+        while n >= self.next_phase_step {
             self.phase += 1;
+            self.plant = self.phases[self.phase].1;
+            self.next_phase_step = self.phases.get(self.phase + 1).map_or(usize::MAX, |p| p.0);
         }
     }
 
     #[inline]
     fn looped(&self) -> Loop<'_> {
         Loop {
-            plant: &self.phases[self.phase].1,
+            plant: &self.plant,
             nominal: &self.nominal,
             controller: self.controller,
             gamma: self.gamma,
@@ -470,7 +478,7 @@ impl<'a> Run<'a> {
                 let est = sensor.sample(&self.x.q);
                 let ts = self.sample_every as f64 * dt;
                 let lp = Loop {
-                    plant: &self.phases[self.phase].1,
+                    plant: &self.plant,
                     nominal: &self.nominal,
                     controller: self.controller,
                     gamma: self.gamma,

@@ -85,6 +85,8 @@ pub struct Signals {
     dist_terms: Vec<Term>,
     on_step: Vec<usize>,
     h: f64,
+    /// The reference at the last node of the last step.
+    last: RefSample,
 }
 
 impl Signals {
@@ -126,6 +128,11 @@ impl Signals {
             dist_terms,
             on_step,
             h,
+            last: RefSample {
+                q: V3::zeros(),
+                qd: V3::zeros(),
+                qdd: V3::zeros(),
+            },
         };
         s.anchor(0.0);
         s
@@ -139,23 +146,36 @@ impl Signals {
 
     #[inline]
     fn sample(&self, n: usize) -> (RefSample, V3) {
-        let mut r = RefSample {
-            q: self.offset,
-            qd: V3::zeros(),
-            qdd: V3::zeros(),
-        };
+        (self.sample_reference(), self.sample_disturbance(n))
+    }
+
+    #[inline]
+    fn sample_reference(&self) -> RefSample {
+        let mut q = <[f64; 3]>::from(self.offset);
+        let mut qd = [0.0; 3];
+        let mut qdd = [0.0; 3];
         for (c, term) in self.ref_coef.iter().zip(&self.ref_terms) {
-            r.q[c.joint] += c.a * term.s;
-            r.qd[c.joint] += c.aw * term.c;
-            r.qdd[c.joint] -= c.aw2 * term.s;
+            let j = c.joint.min(2);
+            q[j] += c.a * term.s;
+            qd[j] += c.aw * term.c;
+            qdd[j] -= c.aw2 * term.s;
         }
+        RefSample {
+            q: q.into(),
+            qd: qd.into(),
+            qdd: qdd.into(),
+        }
+    }
+
+    #[inline]
+    fn sample_disturbance(&self, n: usize) -> V3 {
         let mut tau = V3::zeros();
         for ((amp, term), &on) in self.dist_amp.iter().zip(&self.dist_terms).zip(&self.on_step) {
             if n >= on {
                 tau += amp * term.s;
             }
         }
-        (r, tau)
+        tau
     }
 
     fn rotate(&mut self) {
@@ -169,14 +189,22 @@ impl Signals {
     /// order.
     #[inline]
     pub fn step(&mut self, n: usize) -> Nodes {
-        if n % ANCHOR_EVERY == 0 && n > 0 {
-            self.anchor(n as f64 * self.h);
-        }
-        let (r0, d0) = self.sample(n);
+        let (r0, d0) = if n % ANCHOR_EVERY == 0 {
+            if n > 0 {
+                self.anchor(n as f64 * self.h);
+            }
+            self.sample(n)
+        } else {
+            // The sinusoids have not moved since the last node of step
+            // n - 1, so its reference is this step's first node (bit for
+            // bit); the disturbance is resampled, a term may switch on.
+            (self.last, self.sample_disturbance(n))
+        };
         self.rotate();
         let (r1, d1) = self.sample(n);
         self.rotate();
         let (r2, d2) = self.sample(n);
+        self.last = r2;
         Nodes {
             r: [r0, r1, r2],
             tau_d: [d0, d1, d2],
