@@ -12,6 +12,7 @@ use crate::measurement::{Mode, Sensor};
 use crate::metrics::{BoundaryMetrics, Metrics};
 use crate::params::Params;
 use crate::plant::{Plant, PlantCoefficients};
+use crate::real::LANES;
 use crate::scenario::{on_grid, Scenario};
 use crate::signals::{Nodes, Signals};
 use crate::stability;
@@ -22,6 +23,9 @@ use crate::V3;
 pub const RUNAWAY_Q: f64 = 1e4;
 /// ... or `|qd|` exceeds this (rad/s), or any state is not finite.
 pub const RUNAWAY_QD: f64 = 1e6;
+
+mod lanes;
+use lanes::LaneGroup;
 
 /// The full closed-loop state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,6 +59,18 @@ impl RkState for State {
 }
 
 impl State {
+    /// All zeros.
+    fn rest() -> Self {
+        Self {
+            q: V3::zeros(),
+            qd: V3::zeros(),
+            u_f: V3::zeros(),
+            xc: CtrlState::zeros(),
+            iae: V3::zeros(),
+            isv: V3::zeros(),
+        }
+    }
+
     fn is_runaway(&self) -> bool {
         let all_finite = self
             .q
@@ -568,10 +584,34 @@ pub(crate) fn run_lockstep(
             run.status = Some(Status::Ok);
         }
     }
+    // The runs that qualify go in lanes, LANES at a time (among those
+    // compatible with each other); the others are stepped one by one.
+    let mut in_lanes = vec![false; runs.len()];
+    let mut groups = Vec::new();
+    if runs.len() > 1 {
+        let mut pending: Vec<usize> = (0..runs.len())
+            .filter(|&i| LaneGroup::qualifies(&runs[i]))
+            .collect();
+        while let Some(&first) = pending.first() {
+            let (mut same, rest): (Vec<usize>, Vec<usize>) = pending
+                .iter()
+                .partition(|&&i| LaneGroup::compatible(&runs[first], &runs[i]));
+            pending = rest;
+            for chunk in same.chunks(LANES) {
+                chunk.iter().for_each(|&i| in_lanes[i] = true);
+                groups.push(LaneGroup::new(runs, chunk));
+            }
+            same.clear();
+        }
+    }
     for n in 0..n_steps {
         let nodes = signals.step(n);
         let mut any = false;
-        for run in runs.iter_mut().filter(|r| r.running()) {
+        for g in groups.iter_mut().filter(|g| g.running()) {
+            g.step(n, &nodes, runs);
+            any = true;
+        }
+        for (run, _) in runs.iter_mut().zip(&in_lanes).filter(|(r, &l)| !l && r.running()) {
             run.step(n, &nodes);
             any = true;
         }

@@ -18,6 +18,7 @@
 //! | [`metrics`] | IAE, ISV, max error, chattering | eqs 62-63 |
 //! | [`stability`] | the RK4 step-size bound of the stiffest mode | NOTES 3 |
 //! | [`sweep`] | parallel batches of parameter samples | - |
+//! | [`real`] | the scalar of the step kernels: `f64` or several samples in SIMD lanes | - |
 //!
 //! Vocabulary: `q`, `qd`, `qdd` joint position, velocity, acceleration;
 //! `e = q_d - q` the tracking error (eq 23), `de`, `dde` its derivatives;
@@ -37,6 +38,7 @@ pub mod measurement;
 pub mod metrics;
 pub mod params;
 pub mod plant;
+pub mod real;
 pub mod robot;
 pub mod scenario;
 pub mod signals;

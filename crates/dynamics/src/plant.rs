@@ -12,7 +12,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::actuator::Actuator;
-use crate::robot::{sgn, Manipulator, Scara, ScaraCoefficients};
+use crate::real::{Lanes, Real, LANES};
+use crate::robot::{Manipulator, Scara, ScaraCoefficients};
 use crate::{M3, V3};
 
 /// Robot and actuators, voltage in, joint acceleration out.
@@ -61,16 +62,13 @@ impl Plant {
     /// Eq 5 in torque units with every constant folded: what the run loop
     /// evaluates at each RK4 stage (computed once per plant phase).
     pub fn coefficients(&self) -> PlantCoefficients {
-        let k = self.robot.coefficients();
-        let rotor = self.actuator.reflected_inertia();
-        PlantCoefficients {
-            inertia_const: [k.d11[0] + rotor[0], k.d12[0], k.d22 + rotor[1], k.d33 + rotor[2]],
-            inertia_cos: [k.d11[1], k.d12[1]],
-            coriolis: k,
-            damping: V3::from(self.robot.viscous) + self.actuator.reflected_damping(),
-            coulomb: V3::from(self.robot.coulomb),
-            torque_per_volt: self.actuator.torque_per_volt(),
-        }
+        PlantCoefficients::new(
+            &self.robot.coefficients(),
+            self.actuator.reflected_inertia(),
+            V3::from(self.robot.viscous) + self.actuator.reflected_damping(),
+            V3::from(self.robot.coulomb),
+            self.actuator.torque_per_volt(),
+        )
     }
 
     /// `M_H = Kt^-1 (N^-1 M + N Jm)` (eq 5).
@@ -117,42 +115,88 @@ impl Plant {
 /// with the inertia's 2x2 + 1 block structure solved in closed form
 /// (gravity is zero: the SCARA's joint axes are vertical). About 40 flops
 /// and one `sin_cos` per evaluation.
+///
+/// Generic over the scalar ([`Real`]): `f64` for one run, [`Lanes`] for
+/// several samples at once, with the same operations in the same order.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlantCoefficients {
+pub struct PlantCoefficients<T = f64> {
     /// `D11 + N1^2 Jm1`, `D12`, `D22 + N2^2 Jm2`, `D33 + N3^2 Jm3` at `cos q2 = 0`.
-    inertia_const: [f64; 4],
+    inertia_const: [T; 4],
     /// The `cos q2` parts of `D11` and `D12`.
-    inertia_cos: [f64; 2],
-    /// The robot's coefficients (for `C`).
-    coriolis: ScaraCoefficients,
+    inertia_cos: [T; 2],
+    /// `c11`, `c12[0]`, `c12[1]`, `c21` of [`ScaraCoefficients`].
+    coriolis: [T; 4],
     /// Viscous friction plus reflected rotor damping, `v + N^2 Dm`.
-    damping: V3,
+    damping: [T; 3],
     /// Coulomb friction `p`.
-    coulomb: V3,
+    coulomb: [T; 3],
     /// `N Kt`.
-    torque_per_volt: V3,
+    torque_per_volt: [T; 3],
 }
 
 impl PlantCoefficients {
+    fn new(k: &ScaraCoefficients, rotor: V3, damping: V3, coulomb: V3, torque_per_volt: V3) -> Self {
+        Self {
+            inertia_const: [k.d11[0] + rotor[0], k.d12[0], k.d22 + rotor[1], k.d33 + rotor[2]],
+            inertia_cos: [k.d11[1], k.d12[1]],
+            coriolis: [k.c11, k.c12[0], k.c12[1], k.c21],
+            damping: damping.into(),
+            coulomb: coulomb.into(),
+            torque_per_volt: torque_per_volt.into(),
+        }
+    }
+
     /// Joint acceleration for voltage `u_f` and disturbance torque `tau_d`.
     #[inline]
     pub fn acceleration(&self, q: &V3, qd: &V3, u_f: &V3, tau_d: &V3) -> V3 {
+        self.acceleration_of((*q).into(), (*qd).into(), (*u_f).into(), (*tau_d).into())
+            .into()
+    }
+}
+
+impl PlantCoefficients<Lanes> {
+    /// One lane per plant.
+    pub fn gather(plants: &[PlantCoefficients; LANES]) -> Self {
+        fn lanes<const N: usize>(f: impl Fn(usize, usize) -> f64) -> [Lanes; N] {
+            std::array::from_fn(|j| Lanes::from_fn(|i| f(i, j)))
+        }
+        Self {
+            inertia_const: lanes(|i, j| plants[i].inertia_const[j]),
+            inertia_cos: lanes(|i, j| plants[i].inertia_cos[j]),
+            coriolis: lanes(|i, j| plants[i].coriolis[j]),
+            damping: lanes(|i, j| plants[i].damping[j]),
+            coulomb: lanes(|i, j| plants[i].coulomb[j]),
+            torque_per_volt: lanes(|i, j| plants[i].torque_per_volt[j]),
+        }
+    }
+}
+
+impl<T: Real> PlantCoefficients<T> {
+    /// [`PlantCoefficients::acceleration`] on arrays of any [`Real`].
+    #[inline]
+    pub fn acceleration_of(&self, q: [T; 3], qd: [T; 3], u_f: [T; 3], tau_d: [T; 3]) -> [T; 3] {
         let (s2, c2) = q[1].sin_cos();
         let [a11, a12, a22, a33] = self.inertia_const;
         let a11 = a11 + self.inertia_cos[0] * c2;
         let a12 = a12 + self.inertia_cos[1] * c2;
-        let (c11, c12, c21) = self.coriolis.coriolis_entries(s2, qd);
-        let c_qd = V3::new(c11 * qd[0] + c12 * qd[1], c21 * qd[0], 0.0);
-        let friction = self.damping.component_mul(qd) + self.coulomb.component_mul(&qd.map(sgn));
-        let b = self.torque_per_volt.component_mul(u_f) - c_qd - friction - tau_d;
+        let [k11, k12a, k12b, k21] = self.coriolis;
+        // ScaraCoefficients::coriolis_entries
+        let c11 = k11 * s2 * qd[1];
+        let c12 = s2 * (k12a * qd[0] + k12b * qd[1]);
+        let c21 = k21 * s2 * qd[0];
+        let c_qd = [c11 * qd[0] + c12 * qd[1], c21 * qd[0], T::splat(0.0)];
+        let b: [T; 3] = std::array::from_fn(|i| {
+            let friction = self.damping[i] * qd[i] + self.coulomb[i] * qd[i].sgn();
+            self.torque_per_volt[i] * u_f[i] - c_qd[i] - friction - tau_d[i]
+        });
         // Cramer on the 2x2 block; M + N^2 Jm is positive definite for
         // valid parameters, so det > 0 (a NaN state propagates as NaN).
         let det = a11 * a22 - a12 * a12;
-        V3::new(
+        [
             (a22 * b[0] - a12 * b[1]) / det,
             (a11 * b[1] - a12 * b[0]) / det,
             b[2] / a33,
-        )
+        ]
     }
 }
 

@@ -281,26 +281,34 @@ mod tests {
         assert!(a.iter().all(|r| r.outcome == Ok(Status::Ok)));
     }
 
-    /// The lockstep batch goes through the same step code as `simulate`:
-    /// rows must equal single runs bit for bit, whatever the block size,
-    /// with samples that share the time signals (masses, scale), samples
-    /// that do not (a trajectory offset), one that diverges and one that is
-    /// invalid, all in one batch.
+    /// The lockstep batch (PID-SMC in SIMD lanes, the other laws one run
+    /// at a time) evaluates the same physics as `simulate`: rows must equal
+    /// single runs bit for bit, whatever the block size, with samples that
+    /// share the time signals (masses, scale), samples that do not (a
+    /// trajectory offset), events on different steps, a partly filled lane
+    /// group, one sample that diverges and one that is invalid.
     #[test]
     fn batch_rows_equal_single_runs_bit_for_bit() {
         let mut base = Scenario::paper();
         base.t_final = 0.4;
         let n = 40;
-        let paths: Vec<String> = ["robot.mass[2]", "disturbance.scale", "trajectory.offset[0]"]
-            .iter()
-            .map(|p| p.to_string())
-            .collect();
+        let paths: Vec<String> = [
+            "robot.mass[2]",
+            "disturbance.scale",
+            "trajectory.offset[0]",
+            "events.time[0]",
+        ]
+        .iter()
+        .map(|p| p.to_string())
+        .collect();
         let mut m3: Vec<f64> = (0..n).map(|i| 0.3 + 0.02 * i as f64).collect();
         m3[7] = -1.0; // invalid
         m3[11] = 1e-3; // too light for dt = 5e-4: diverges
         let scale: Vec<f64> = (0..n).map(|i| 0.5 + 0.05 * i as f64).collect();
         let offset: Vec<f64> = (0..n).map(|i| if i % 3 == 0 { 0.3 } else { 0.25 }).collect();
-        let ov = Overrides::new(&base, &paths, vec![m3, scale, offset], n).unwrap();
+        // The event inside the horizon for every fifth sample.
+        let event: Vec<f64> = (0..n).map(|i| if i % 5 == 0 { 0.2 } else { 3.0 }).collect();
+        let ov = Overrides::new(&base, &paths, vec![m3, scale, offset, event], n).unwrap();
         let dt = 5e-4;
         for name in ["pid_smc", "ctc", "smc", "iosmc"] {
             let c = ControllerSpec::by_name(name).unwrap();

@@ -6,7 +6,7 @@ use super::{diag, CtrlState, Ctx, Law, LinearGains};
 use crate::error::{Range, Result};
 use crate::params::{Params, Shape};
 use crate::plant::Plant;
-use crate::robot::sgn;
+use crate::real::Real;
 use crate::V3;
 
 /// PID-SMC: `S = A1 e + A2 de + dde` (eq 25),
@@ -50,22 +50,30 @@ impl Default for PidSmc {
     }
 }
 
+impl PidSmc {
+    /// Eqs 25-28 on arrays of any [`Real`] (one run, or several samples in
+    /// lanes): `(u, S)` from `e`, `de`, `dde` and `int(S)`.
+    #[inline]
+    pub fn law_of<T: Real>(&self, e: [T; 3], de: [T; 3], dde: [T; 3], int_s: [T; 3]) -> ([T; 3], [T; 3]) {
+        let g = T::splat;
+        let s: [T; 3] = std::array::from_fn(|i| g(self.a1[i]) * e[i] + g(self.a2[i]) * de[i] + dde[i]); // eq 25
+        let u = std::array::from_fn(|i| {
+            g(self.kp[i]) * e[i] + g(self.kd1[i]) * de[i] + g(self.kd2[i]) * dde[i] // eq 27
+                + g(self.ki[i]) * int_s[i]
+                + g(self.k[i]) * s[i].sgn() // eq 28
+        });
+        (u, s)
+    }
+}
+
 impl Law for PidSmc {
     #[inline]
     fn control(&self, ctx: &Ctx, xc: &CtrlState) -> (V3, CtrlState) {
-        let e = ctx.e();
-        let de = ctx.de();
         let dde = ctx.r.qdd - ctx.qdd;
-        let mut u = V3::zeros();
+        let (u, s) = self.law_of(ctx.e().into(), ctx.de().into(), dde.into(), [xc[0], xc[1], xc[2]]);
         let mut dxc = CtrlState::zeros();
-        for i in 0..3 {
-            let s = self.a1[i] * e[i] + self.a2[i] * de[i] + dde[i]; // eq 25
-            u[i] = self.kp[i] * e[i] + self.kd1[i] * de[i] + self.kd2[i] * dde[i] // eq 27
-                + self.ki[i] * xc[i]
-                + self.k[i] * sgn(s); // eq 28
-            dxc[i] = s; // d/dt int(S)
-        }
-        (u, dxc)
+        dxc.fixed_rows_mut::<3>(0).copy_from(&V3::from(s)); // d/dt int(S)
+        (u.into(), dxc)
     }
 
     fn filter(&self) -> Option<V3> {

@@ -1,0 +1,250 @@
+//! The batch fast path: [`LANES`] PID-SMC runs stepped together, one
+//! sample per SIMD lane (structure of arrays), for the runs of a lockstep
+//! group that qualify (ideal measurement, the law behind the filter).
+//!
+//! It evaluates the same generic physics as a single run
+//! ([`PlantCoefficients::acceleration_of`], [`PidSmc::law_of`]) through
+//! the same [`rk4_step_nodes`], and its right-hand side is the filtered,
+//! ideal branch of `Loop::rhs` operation for operation, so its results are
+//! bit-identical to running each sample alone (tested in
+//! `sweep::tests::batch_rows_equal_single_runs_bit_for_bit`).
+
+use super::{Run, State, Status};
+use crate::controllers::{ControllerSpec, CtrlState, PidSmc};
+use crate::integrator::{rk4_step_nodes, RkState};
+use crate::plant::PlantCoefficients;
+use crate::real::{zip3, Lanes, Real, LANES};
+use crate::signals::Nodes;
+use crate::trajectory::RefSample;
+use crate::V3;
+
+type L3 = [Lanes; 3];
+
+/// `State` of PID-SMC with one sample per lane (`int_s` = `xc[0..3]`).
+#[derive(Debug, Clone, Copy)]
+struct LaneState {
+    q: L3,
+    qd: L3,
+    u_f: L3,
+    int_s: L3,
+    iae: L3,
+    isv: L3,
+}
+
+impl RkState for LaneState {
+    #[inline(always)]
+    fn add_scaled(&self, h: f64, d: &Self) -> Self {
+        let h = Lanes::splat(h);
+        let f = |x: L3, dx: L3| zip3(x, dx, |a, b| a + b * h);
+        Self {
+            q: f(self.q, d.q),
+            qd: f(self.qd, d.qd),
+            u_f: f(self.u_f, d.u_f),
+            int_s: f(self.int_s, d.int_s),
+            iae: f(self.iae, d.iae),
+            isv: f(self.isv, d.isv),
+        }
+    }
+}
+
+impl LaneState {
+    /// Lanes that `State::is_runaway` would flag, tested on all lanes at
+    /// once: an entry is bad if it is not finite, or beyond the runaway
+    /// limits for `q` and `qd` (infinite entries exceed `f64::MAX`).
+    #[inline]
+    fn runaway_lanes(&self) -> [bool; LANES] {
+        let bad = |a: &L3, limit: f64| -> [bool; LANES] {
+            std::array::from_fn(|i| {
+                a.iter().any(|v| {
+                    let m = v.lane(i).abs();
+                    m.is_nan() || m > limit
+                })
+            })
+        };
+        let q = bad(&self.q, super::RUNAWAY_Q);
+        let qd = bad(&self.qd, super::RUNAWAY_QD);
+        let rest = [&self.u_f, &self.int_s, &self.iae, &self.isv].map(|a| bad(a, f64::MAX));
+        std::array::from_fn(|i| q[i] || qd[i] || rest.iter().any(|r| r[i]))
+    }
+
+    fn gather(xs: [&State; LANES]) -> Self {
+        let l = |f: &dyn Fn(&State) -> V3| -> L3 { std::array::from_fn(|j| Lanes::from_fn(|i| f(xs[i])[j])) };
+        Self {
+            q: l(&|x| x.q),
+            qd: l(&|x| x.qd),
+            u_f: l(&|x| x.u_f),
+            int_s: l(&|x| x.xc.fixed_rows::<3>(0).into_owned()),
+            iae: l(&|x| x.iae),
+            isv: l(&|x| x.isv),
+        }
+    }
+
+    fn lane(&self, i: usize) -> State {
+        let v = |a: &L3| V3::new(a[0].lane(i), a[1].lane(i), a[2].lane(i));
+        let mut xc = CtrlState::zeros();
+        xc.fixed_rows_mut::<3>(0).copy_from(&v(&self.int_s));
+        State {
+            q: v(&self.q),
+            qd: v(&self.qd),
+            u_f: v(&self.u_f),
+            xc,
+            iae: v(&self.iae),
+            isv: v(&self.isv),
+        }
+    }
+
+    fn set_lane(&mut self, i: usize, x: &State) {
+        let set = |a: &mut L3, v: V3| (0..3).for_each(|j| a[j].0[i] = v[j]);
+        set(&mut self.q, x.q);
+        set(&mut self.qd, x.qd);
+        set(&mut self.u_f, x.u_f);
+        set(&mut self.int_s, x.xc.fixed_rows::<3>(0).into_owned());
+        set(&mut self.iae, x.iae);
+        set(&mut self.isv, x.isv);
+    }
+}
+
+/// Up to [`LANES`] runs of one lockstep group, stepped together.
+pub(super) struct LaneGroup {
+    /// Indices of the runs in the group's slice (padding lanes repeat the
+    /// first and are never written back).
+    runs: [usize; LANES],
+    live: usize,
+    done: [bool; LANES],
+    law: PidSmc,
+    gamma: L3,
+    scale: Lanes,
+    phases: Vec<(usize, PlantCoefficients<Lanes>)>,
+    phase: usize,
+    plant: PlantCoefficients<Lanes>,
+    next_phase_step: usize,
+    x: LaneState,
+    dt: f64,
+    n_steps: usize,
+}
+
+impl LaneGroup {
+    /// Whether `run` can be stepped in lanes.
+    pub(super) fn qualifies(run: &Run<'_>) -> bool {
+        matches!(run.controller, ControllerSpec::PidSmc(_))
+            && run.gamma.is_some()
+            && run.sensor.is_none()
+            && run.held.is_none()
+            && run.rec.is_none()
+            && run.running()
+    }
+
+    /// Whether two qualifying runs of one lockstep group can share lanes:
+    /// same law and events on the same steps.
+    pub(super) fn compatible(a: &Run<'_>, b: &Run<'_>) -> bool {
+        a.controller == b.controller
+            && a.phases.len() == b.phases.len()
+            && a.phases.iter().zip(&b.phases).all(|(p, q)| p.0 == q.0)
+    }
+
+    /// A group of the runs `idx` (1 to LANES of them) of `runs`.
+    pub(super) fn new(runs: &[Run<'_>], idx: &[usize]) -> Self {
+        let live = idx.len();
+        let lane_runs: [usize; LANES] = std::array::from_fn(|i| idx[i.min(live - 1)]);
+        let first = &runs[lane_runs[0]];
+        let law = match first.controller {
+            ControllerSpec::PidSmc(c) => *c,
+            _ => unreachable!("LaneGroup::qualifies checked the law"),
+        };
+        let g = first.gamma.unwrap_or_default();
+        let phases: Vec<(usize, PlantCoefficients<Lanes>)> = (0..first.phases.len())
+            .map(|k| {
+                let plants = lane_runs.map(|r| runs[r].phases[k].1);
+                (first.phases[k].0, PlantCoefficients::gather(&plants))
+            })
+            .collect();
+        Self {
+            runs: lane_runs,
+            live,
+            done: std::array::from_fn(|i| i >= live),
+            law,
+            gamma: [Lanes::splat(g[0]), Lanes::splat(g[1]), Lanes::splat(g[2])],
+            scale: Lanes::from_fn(|i| runs[lane_runs[i]].scale),
+            plant: phases[0].1,
+            next_phase_step: phases.get(1).map_or(usize::MAX, |p| p.0),
+            phases,
+            phase: 0,
+            x: LaneState::gather(lane_runs.map(|r| &runs[r].x)),
+            dt: first.dt,
+            n_steps: first.n_steps,
+        }
+    }
+
+    pub(super) fn running(&self) -> bool {
+        self.done.iter().any(|d| !d)
+    }
+
+    /// The filtered, ideal branch of `Loop::rhs`, lane by lane.
+    #[inline(always)]
+    fn rhs(&self, x: &LaneState, r: &RefSample, tau_d: V3) -> (LaneState, (L3, L3)) {
+        let s = Lanes::splat;
+        let tau_d = [
+            s(tau_d[0]) * self.scale,
+            s(tau_d[1]) * self.scale,
+            s(tau_d[2]) * self.scale,
+        ];
+        let qdd = self.plant.acceleration_of(x.q, x.qd, x.u_f, tau_d);
+        let e = zip3([s(r.q[0]), s(r.q[1]), s(r.q[2])], x.q, |a, b| a - b);
+        let de = zip3([s(r.qd[0]), s(r.qd[1]), s(r.qd[2])], x.qd, |a, b| a - b);
+        let dde = zip3([s(r.qdd[0]), s(r.qdd[1]), s(r.qdd[2])], qdd, |a, b| a - b);
+        let (u, s_dot) = self.law.law_of(e, de, dde, x.int_s);
+        let d = LaneState {
+            q: x.qd,
+            qd: qdd,
+            u_f: zip3(self.gamma, zip3(u, x.u_f, |a, b| a - b), |g, v| g * v), // eq 13
+            int_s: s_dot,
+            iae: e.map(Real::abs),
+            isv: zip3(x.u_f, x.u_f, |a, b| a * b),
+        };
+        (d, (e, x.u_f))
+    }
+
+    /// Step `n` of every live lane; a lane that diverges or finishes is
+    /// written back to its run.
+    pub(super) fn step(&mut self, n: usize, nodes: &Nodes, runs: &mut [Run<'_>]) {
+        while n >= self.next_phase_step {
+            self.phase += 1;
+            self.plant = self.phases[self.phase].1;
+            self.next_phase_step = self.phases.get(self.phase + 1).map_or(usize::MAX, |p| p.0);
+        }
+        let (x_next, (e, u_app)) = rk4_step_nodes(
+            |node, xs: &LaneState| self.rhs(xs, &nodes.r[node], nodes.tau_d[node]),
+            &self.x,
+            self.dt,
+        );
+        self.x = x_next;
+        let runaway = self.x.runaway_lanes();
+        let steps = n + 1;
+        for i in 0..self.live {
+            if self.done[i] {
+                continue;
+            }
+            let run = &mut runs[self.runs[i]];
+            let lane = |a: &L3| V3::new(a[0].lane(i), a[1].lane(i), a[2].lane(i));
+            run.bm.observe(n, &lane(&e), &lane(&u_app));
+            if runaway[i] || steps == self.n_steps {
+                let x = self.x.lane(i);
+                debug_assert_eq!(x.is_runaway(), runaway[i]);
+                run.x = x;
+                run.steps = steps;
+                run.status = Some(if runaway[i] {
+                    Status::Diverged {
+                        t: steps as f64 * self.dt,
+                    }
+                } else {
+                    Status::Ok
+                });
+                self.done[i] = true;
+                if runaway[i] {
+                    // Keep the dead lane's arithmetic cheap and finite.
+                    self.x.set_lane(i, &State::rest());
+                }
+            }
+        }
+    }
+}

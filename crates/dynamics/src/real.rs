@@ -1,0 +1,152 @@
+//! The scalar type of the step kernels: `f64` for one run, [`Lanes`] for
+//! several runs at once.
+//!
+//! The closed-loop physics that runs at every RK4 stage (eq 5 in
+//! [`crate::plant::PlantCoefficients`], the PID-SMC law of eqs 25-28, the
+//! filter of eq 13) is written once, generic over [`Real`]. [`Lanes`] holds
+//! one value per sample of a batch in a structure-of-arrays layout, and
+//! every one of its operations is the same IEEE operation applied lane by
+//! lane (no fused multiply-add, no reassociation), so a batch stepped in
+//! lanes gives results **bit-identical** to the same samples run one at a
+//! time; the compiler vectorises the lane loops across samples.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// Arithmetic the step kernels need.
+pub trait Real:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self>
+{
+    /// The same value in every lane.
+    fn splat(x: f64) -> Self;
+    /// `sgn(x)` with `sgn(0) = 0` (see [`crate::robot::sgn`]).
+    fn sgn(self) -> Self;
+    /// `|x|`.
+    fn abs(self) -> Self;
+    /// `(sin x, cos x)`, by the platform's `sin_cos` in every lane.
+    fn sin_cos(self) -> (Self, Self);
+}
+
+impl Real for f64 {
+    #[inline]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline]
+    fn sgn(self) -> Self {
+        crate::robot::sgn(self)
+    }
+    #[inline]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        f64::sin_cos(self)
+    }
+}
+
+/// Samples per [`Lanes`] value: 4 fill two SSE2 registers (the baseline of
+/// x86-64 wheels) or one AVX2 register.
+pub const LANES: usize = 4;
+
+/// One `f64` per sample of a lane group.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lanes(pub [f64; LANES]);
+
+impl Lanes {
+    /// Lane `i`.
+    #[inline]
+    pub fn lane(&self, i: usize) -> f64 {
+        self.0[i]
+    }
+    /// From one value per lane.
+    #[inline]
+    pub fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        Self(std::array::from_fn(f))
+    }
+    #[inline]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        Self(self.0.map(f))
+    }
+    #[inline]
+    fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        Self(std::array::from_fn(|i| f(self.0[i], o.0[i])))
+    }
+}
+
+macro_rules! lane_op {
+    ($trait:ident, $fn:ident, $op:tt) => {
+        impl $trait for Lanes {
+            type Output = Lanes;
+            #[inline]
+            fn $fn(self, o: Lanes) -> Lanes {
+                self.zip(o, |a, b| a $op b)
+            }
+        }
+    };
+}
+lane_op!(Add, add, +);
+lane_op!(Sub, sub, -);
+lane_op!(Mul, mul, *);
+lane_op!(Div, div, /);
+
+impl Neg for Lanes {
+    type Output = Lanes;
+    #[inline]
+    fn neg(self) -> Lanes {
+        self.map(|a| -a)
+    }
+}
+
+impl Real for Lanes {
+    #[inline]
+    fn splat(x: f64) -> Self {
+        Self([x; LANES])
+    }
+    #[inline]
+    fn sgn(self) -> Self {
+        self.map(crate::robot::sgn)
+    }
+    #[inline]
+    fn abs(self) -> Self {
+        self.map(f64::abs)
+    }
+    #[inline]
+    fn sin_cos(self) -> (Self, Self) {
+        let mut s = [0.0; LANES];
+        let mut c = [0.0; LANES];
+        for i in 0..LANES {
+            (s[i], c[i]) = self.0[i].sin_cos();
+        }
+        (Self(s), Self(c))
+    }
+}
+
+/// `[a0 op b0, a1 op b1, a2 op b2]`.
+#[inline]
+pub fn zip3<T: Real>(a: [T; 3], b: [T; 3], f: impl Fn(T, T) -> T) -> [T; 3] {
+    [f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2])]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_are_the_scalar_operations_lane_by_lane() {
+        // (NaN results are left out: their payload bits are not specified.)
+        let a = Lanes([0.3, -1.7, 0.0, 1e-300]);
+        let b = Lanes([2.9, 0.1, -2.5, 3.0]);
+        for i in 0..LANES {
+            let (x, y) = (a.0[i], b.0[i]);
+            assert_eq!((a + b).0[i].to_bits(), (x + y).to_bits());
+            assert_eq!((a - b).0[i].to_bits(), (x - y).to_bits());
+            assert_eq!((a * b).0[i].to_bits(), (x * y).to_bits());
+            assert_eq!((a / b).0[i].to_bits(), (x / y).to_bits());
+            assert_eq!((-a).0[i].to_bits(), (-x).to_bits());
+            assert_eq!(a.sgn().0[i], Real::sgn(x));
+            let (s, c) = a.sin_cos();
+            assert_eq!((s.0[i], c.0[i]), x.sin_cos());
+        }
+    }
+}
