@@ -27,6 +27,27 @@ pub const RUNAWAY_QD: f64 = 1e6;
 mod lanes;
 use lanes::LaneGroup;
 
+/// A group of runs in the generic step kernel.
+// Unboxed on purpose: a handful per block, stepped in the hot loop.
+#[allow(clippy::large_enum_variant)]
+enum Group {
+    One(LaneGroup<f64>),
+    Lanes(LaneGroup<crate::real::Lanes>),
+}
+
+impl Group {
+    /// Step `n` if any run of the group is still going; returns whether one was.
+    #[inline]
+    fn step(&mut self, n: usize, nodes: &Nodes, runs: &mut [Run<'_>]) -> bool {
+        match self {
+            Group::One(g) if g.running() => g.step(n, nodes, runs),
+            Group::Lanes(g) if g.running() => g.step(n, nodes, runs),
+            _ => return false,
+        }
+        true
+    }
+}
+
 /// The full closed-loop state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct State {
@@ -584,34 +605,39 @@ pub(crate) fn run_lockstep(
             run.status = Some(Status::Ok);
         }
     }
-    // The runs that qualify go in lanes, LANES at a time (among those
-    // compatible with each other); the others are stepped one by one.
-    let mut in_lanes = vec![false; runs.len()];
+    // The runs that qualify (PID-SMC, ideal measurement) go through the
+    // generic kernel: LANES at a time in SIMD lanes (among those compatible
+    // with each other), a lone one as f64. The others step one by one.
+    let mut in_kernel = vec![false; runs.len()];
     let mut groups = Vec::new();
-    if runs.len() > 1 {
-        let mut pending: Vec<usize> = (0..runs.len())
-            .filter(|&i| LaneGroup::qualifies(&runs[i]))
-            .collect();
-        while let Some(&first) = pending.first() {
-            let (mut same, rest): (Vec<usize>, Vec<usize>) = pending
-                .iter()
-                .partition(|&&i| LaneGroup::compatible(&runs[first], &runs[i]));
-            pending = rest;
-            for chunk in same.chunks(LANES) {
-                chunk.iter().for_each(|&i| in_lanes[i] = true);
-                groups.push(LaneGroup::new(runs, chunk));
-            }
-            same.clear();
+    let mut pending: Vec<usize> = (0..runs.len())
+        .filter(|&i| LaneGroup::<f64>::qualifies(&runs[i]))
+        .collect();
+    while let Some(&first) = pending.first() {
+        let (same, rest): (Vec<usize>, Vec<usize>) = pending
+            .iter()
+            .partition(|&&i| LaneGroup::<f64>::compatible(&runs[first], &runs[i]));
+        pending = rest;
+        for chunk in same.chunks(LANES) {
+            chunk.iter().for_each(|&i| in_kernel[i] = true);
+            groups.push(if chunk.len() == 1 {
+                Group::One(LaneGroup::new(runs, chunk))
+            } else {
+                Group::Lanes(LaneGroup::new(runs, chunk))
+            });
         }
     }
     for n in 0..n_steps {
         let nodes = signals.step(n);
         let mut any = false;
-        for g in groups.iter_mut().filter(|g| g.running()) {
-            g.step(n, &nodes, runs);
-            any = true;
+        for g in groups.iter_mut() {
+            any |= g.step(n, &nodes, runs);
         }
-        for (run, _) in runs.iter_mut().zip(&in_lanes).filter(|(r, &l)| !l && r.running()) {
+        for (run, _) in runs
+            .iter_mut()
+            .zip(&in_kernel)
+            .filter(|(r, &k)| !k && r.running())
+        {
             run.step(n, &nodes);
             any = true;
         }

@@ -12,7 +12,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::actuator::Actuator;
-use crate::real::{Lanes, Real, LANES};
+use crate::real::{Lane, Real};
 use crate::robot::{Manipulator, Scara, ScaraCoefficients};
 use crate::{M3, V3};
 
@@ -117,7 +117,8 @@ impl Plant {
 /// and one `sin_cos` per evaluation.
 ///
 /// Generic over the scalar ([`Real`]): `f64` for one run, [`Lanes`] for
-/// several samples at once, with the same operations in the same order.
+/// several samples at once ([`crate::real::Lanes`]), with the same
+/// operations in the same order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantCoefficients<T = f64> {
     /// `D11 + N1^2 Jm1`, `D12`, `D22 + N2^2 Jm2`, `D33 + N3^2 Jm3` at `cos q2 = 0`.
@@ -154,11 +155,11 @@ impl PlantCoefficients {
     }
 }
 
-impl PlantCoefficients<Lanes> {
-    /// One lane per plant.
-    pub fn gather(plants: &[PlantCoefficients; LANES]) -> Self {
-        fn lanes<const N: usize>(f: impl Fn(usize, usize) -> f64) -> [Lanes; N] {
-            std::array::from_fn(|j| Lanes::from_fn(|i| f(i, j)))
+impl<T: Lane> PlantCoefficients<T> {
+    /// One lane per plant (`plants.len() == T::WIDTH`).
+    pub fn gather(plants: &[PlantCoefficients]) -> Self {
+        fn lanes<T: Lane, const N: usize>(f: impl Fn(usize, usize) -> f64) -> [T; N] {
+            std::array::from_fn(|j| T::from_lanes(|i| f(i, j)))
         }
         Self {
             inertia_const: lanes(|i, j| plants[i].inertia_const[j]),

@@ -54,11 +54,6 @@ pub const LANES: usize = 4;
 pub struct Lanes(pub [f64; LANES]);
 
 impl Lanes {
-    /// Lane `i`.
-    #[inline]
-    pub fn lane(&self, i: usize) -> f64 {
-        self.0[i]
-    }
     /// From one value per lane.
     #[inline]
     pub fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
@@ -119,6 +114,50 @@ impl Real for Lanes {
             (s[i], c[i]) = self.0[i].sin_cos();
         }
         (Self(s), Self(c))
+    }
+}
+
+/// A [`Real`] made of `WIDTH` independent samples (lanes).
+pub trait Lane: Real {
+    /// Samples per value (1 for `f64`), at most [`LANES`].
+    const WIDTH: usize;
+    /// Lane `i`.
+    fn lane(&self, i: usize) -> f64;
+    /// Set lane `i`.
+    fn set_lane(&mut self, i: usize, v: f64);
+    /// From one value per lane.
+    fn from_lanes(f: impl FnMut(usize) -> f64) -> Self;
+}
+
+impl Lane for f64 {
+    const WIDTH: usize = 1;
+    #[inline]
+    fn lane(&self, _i: usize) -> f64 {
+        *self
+    }
+    #[inline]
+    fn set_lane(&mut self, _i: usize, v: f64) {
+        *self = v;
+    }
+    #[inline]
+    fn from_lanes(mut f: impl FnMut(usize) -> f64) -> Self {
+        f(0)
+    }
+}
+
+impl Lane for Lanes {
+    const WIDTH: usize = LANES;
+    #[inline]
+    fn lane(&self, i: usize) -> f64 {
+        self.0[i]
+    }
+    #[inline]
+    fn set_lane(&mut self, i: usize, v: f64) {
+        self.0[i] = v;
+    }
+    #[inline]
+    fn from_lanes(f: impl FnMut(usize) -> f64) -> Self {
+        Self::from_fn(f)
     }
 }
 

@@ -15,53 +15,6 @@ use crate::V3;
 /// Steps between direct evaluations of the sinusoids.
 pub const ANCHOR_EVERY: usize = 256;
 
-#[derive(Debug, Clone, Copy)]
-struct Term {
-    w: f64,
-    phase: f64,
-    // sin/cos of the half-step rotation
-    sh: f64,
-    ch: f64,
-    // sin/cos at the current node
-    s: f64,
-    c: f64,
-}
-
-impl Term {
-    fn new(w: f64, phase: f64, h: f64) -> Self {
-        let (sh, ch) = (0.5 * w * h).sin_cos();
-        Self {
-            w,
-            phase,
-            sh,
-            ch,
-            s: 0.0,
-            c: 1.0,
-        }
-    }
-    #[inline]
-    fn anchor(&mut self, t: f64) {
-        (self.s, self.c) = (self.w * t + self.phase).sin_cos();
-    }
-    #[inline]
-    fn rotate(&mut self) {
-        let (s, c) = (self.s, self.c);
-        self.s = s * self.ch + c * self.sh;
-        self.c = c * self.ch - s * self.sh;
-    }
-}
-
-/// Coefficients of one reference term: `a`, `a w`, `a w^2`, computed in
-/// the order of [`Trajectory::sample`] (`(a w) c`, `((a w) w) s`), so the
-/// products round the same way.
-#[derive(Debug, Clone, Copy)]
-struct RefCoef {
-    joint: usize,
-    a: f64,
-    aw: f64,
-    aw2: f64,
-}
-
 /// The reference and the disturbance terms at the three RK4 nodes of a step.
 #[derive(Debug, Clone, Copy)]
 pub struct Nodes {
@@ -76,14 +29,29 @@ pub struct Nodes {
 /// Generator of [`Nodes`] step after step. It depends on the trajectory,
 /// the disturbance (but its scale), the step and the switch-on steps only,
 /// which is what lets a batch share one generator across samples.
+///
+/// Every sinusoid (the reference's `3 K` terms, then the disturbance's)
+/// is one entry of the structure-of-arrays fields below, so the rotation
+/// is one vectorisable loop.
 #[derive(Debug, Clone)]
 pub struct Signals {
-    offset: V3,
-    ref_coef: Vec<RefCoef>,
-    ref_terms: Vec<Term>,
+    offset: [f64; 3],
+    /// Reference terms per joint, K.
+    k: usize,
+    // Reference coefficients `a`, `a w`, `(a w) w` (the rounding of
+    // `Trajectory::sample`'s products).
+    a: Vec<f64>,
+    aw: Vec<f64>,
+    aw2: Vec<f64>,
     dist_amp: Vec<V3>,
-    dist_terms: Vec<Term>,
     on_step: Vec<usize>,
+    // Every sinusoid: frequency, phase, half-step rotation, current value.
+    w: Vec<f64>,
+    phase: Vec<f64>,
+    sh: Vec<f64>,
+    ch: Vec<f64>,
+    s: Vec<f64>,
+    c: Vec<f64>,
     h: f64,
     /// The reference at the last node of the last step.
     last: RefSample,
@@ -93,21 +61,9 @@ impl Signals {
     /// For step `h`, anchored at `t = 0`; disturbance term `k` is active
     /// in the steps `n >= on_step[k]`.
     pub fn new(traj: &Trajectory, dist: &Disturbance, h: f64, on_step: Vec<usize>) -> Self {
-        let k = traj.terms();
-        let ref_coef = (0..traj.amplitude.len())
-            .map(|i| {
-                let (a, w) = (traj.amplitude[i], traj.omega[i]);
-                RefCoef {
-                    joint: i / k.max(1),
-                    a,
-                    aw: a * w,
-                    aw2: a * w * w,
-                }
-            })
-            .collect();
-        let ref_terms = (0..traj.amplitude.len())
-            .map(|i| Term::new(traj.omega[i], traj.phase[i], h))
-            .collect();
+        let a = traj.amplitude.clone();
+        let aw: Vec<f64> = a.iter().zip(&traj.omega).map(|(a, w)| a * w).collect();
+        let aw2 = aw.iter().zip(&traj.omega).map(|(aw, w)| aw * w).collect();
         let dist_amp = (0..dist.terms())
             .map(|k| {
                 V3::new(
@@ -117,16 +73,23 @@ impl Signals {
                 )
             })
             .collect();
-        let dist_terms = (0..dist.terms())
-            .map(|k| Term::new(dist.omega[k], dist.phase[k], h))
-            .collect();
+        let w: Vec<f64> = traj.omega.iter().chain(&dist.omega).copied().collect();
+        let (sh, ch) = w.iter().map(|w| (0.5 * w * h).sin_cos()).unzip();
+        let n = w.len();
         let mut s = Self {
-            offset: V3::from(traj.offset),
-            ref_coef,
-            ref_terms,
+            offset: traj.offset,
+            k: traj.terms(),
+            a,
+            aw,
+            aw2,
             dist_amp,
-            dist_terms,
             on_step,
+            phase: traj.phase.iter().chain(&dist.phase).copied().collect(),
+            w,
+            sh,
+            ch,
+            s: vec![0.0; n],
+            c: vec![1.0; n],
             h,
             last: RefSample {
                 q: V3::zeros(),
@@ -139,8 +102,22 @@ impl Signals {
     }
 
     fn anchor(&mut self, t: f64) {
-        for term in self.ref_terms.iter_mut().chain(self.dist_terms.iter_mut()) {
-            term.anchor(t);
+        for i in 0..self.w.len() {
+            (self.s[i], self.c[i]) = (self.w[i] * t + self.phase[i]).sin_cos();
+        }
+    }
+
+    #[inline]
+    fn rotate(&mut self) {
+        let terms = self
+            .s
+            .iter_mut()
+            .zip(self.c.iter_mut())
+            .zip(self.sh.iter().zip(&self.ch));
+        for ((s, c), (sh, ch)) in terms {
+            let (s0, c0) = (*s, *c);
+            *s = s0 * ch + c0 * sh;
+            *c = c0 * ch - s0 * sh;
         }
     }
 
@@ -151,14 +128,28 @@ impl Signals {
 
     #[inline]
     fn sample_reference(&self) -> RefSample {
-        let mut q = <[f64; 3]>::from(self.offset);
+        let mut q = self.offset;
         let mut qd = [0.0; 3];
         let mut qdd = [0.0; 3];
-        for (c, term) in self.ref_coef.iter().zip(&self.ref_terms) {
-            let j = c.joint.min(2);
-            q[j] += c.a * term.s;
-            qd[j] += c.aw * term.c;
-            qdd[j] -= c.aw2 * term.s;
+        let k = self.k.max(1);
+        let joints = self
+            .a
+            .chunks_exact(k)
+            .zip(self.aw.chunks_exact(k))
+            .zip(self.aw2.chunks_exact(k));
+        let values = self.s.chunks_exact(k).zip(self.c.chunks_exact(k));
+        for (j, (((a, aw), aw2), (s, c))) in joints.zip(values).take(3).enumerate() {
+            for i in 0..k
+                .min(a.len())
+                .min(s.len())
+                .min(c.len())
+                .min(aw.len())
+                .min(aw2.len())
+            {
+                q[j] += a[i] * s[i];
+                qd[j] += aw[i] * c[i];
+                qdd[j] -= aw2[i] * s[i];
+            }
         }
         RefSample {
             q: q.into(),
@@ -170,18 +161,13 @@ impl Signals {
     #[inline]
     fn sample_disturbance(&self, n: usize) -> V3 {
         let mut tau = V3::zeros();
-        for ((amp, term), &on) in self.dist_amp.iter().zip(&self.dist_terms).zip(&self.on_step) {
+        let s = &self.s[3 * self.k.min(self.a.len() / 3)..];
+        for ((amp, s), &on) in self.dist_amp.iter().zip(s).zip(&self.on_step) {
             if n >= on {
-                tau += amp * term.s;
+                tau += amp * *s;
             }
         }
         tau
-    }
-
-    fn rotate(&mut self) {
-        for term in self.ref_terms.iter_mut().chain(self.dist_terms.iter_mut()) {
-            term.rotate();
-        }
     }
 
     /// The nodes of step `n` (whose start time is `n h`); leaves the

@@ -13,29 +13,27 @@ use super::{Run, State, Status};
 use crate::controllers::{ControllerSpec, CtrlState, PidSmc};
 use crate::integrator::{rk4_step_nodes, RkState};
 use crate::plant::PlantCoefficients;
-use crate::real::{zip3, Lanes, Real, LANES};
+use crate::real::{zip3, Lane, Real, LANES};
 use crate::signals::Nodes;
 use crate::trajectory::RefSample;
 use crate::V3;
 
-type L3 = [Lanes; 3];
-
 /// `State` of PID-SMC with one sample per lane (`int_s` = `xc[0..3]`).
 #[derive(Debug, Clone, Copy)]
-struct LaneState {
-    q: L3,
-    qd: L3,
-    u_f: L3,
-    int_s: L3,
-    iae: L3,
-    isv: L3,
+struct LaneState<T> {
+    q: [T; 3],
+    qd: [T; 3],
+    u_f: [T; 3],
+    int_s: [T; 3],
+    iae: [T; 3],
+    isv: [T; 3],
 }
 
-impl RkState for LaneState {
+impl<T: Lane> RkState for LaneState<T> {
     #[inline(always)]
     fn add_scaled(&self, h: f64, d: &Self) -> Self {
-        let h = Lanes::splat(h);
-        let f = |x: L3, dx: L3| zip3(x, dx, |a, b| a + b * h);
+        let h = T::splat(h);
+        let f = |x: [T; 3], dx: [T; 3]| zip3(x, dx, |a, b| a + b * h);
         Self {
             q: f(self.q, d.q),
             qd: f(self.qd, d.qd),
@@ -47,13 +45,14 @@ impl RkState for LaneState {
     }
 }
 
-impl LaneState {
+impl<T: Lane> LaneState<T> {
     /// Lanes that `State::is_runaway` would flag, tested on all lanes at
     /// once: an entry is bad if it is not finite, or beyond the runaway
     /// limits for `q` and `qd` (infinite entries exceed `f64::MAX`).
     #[inline]
     fn runaway_lanes(&self) -> [bool; LANES] {
-        let bad = |a: &L3, limit: f64| -> [bool; LANES] {
+        // Lanes beyond T::WIDTH are never read.
+        let bad = |a: &[T; 3], limit: f64| -> [bool; LANES] {
             std::array::from_fn(|i| {
                 a.iter().any(|v| {
                     let m = v.lane(i).abs();
@@ -67,8 +66,9 @@ impl LaneState {
         std::array::from_fn(|i| q[i] || qd[i] || rest.iter().any(|r| r[i]))
     }
 
-    fn gather(xs: [&State; LANES]) -> Self {
-        let l = |f: &dyn Fn(&State) -> V3| -> L3 { std::array::from_fn(|j| Lanes::from_fn(|i| f(xs[i])[j])) };
+    fn gather(xs: &[&State]) -> Self {
+        let l =
+            |f: &dyn Fn(&State) -> V3| -> [T; 3] { std::array::from_fn(|j| T::from_lanes(|i| f(xs[i])[j])) };
         Self {
             q: l(&|x| x.q),
             qd: l(&|x| x.qd),
@@ -80,7 +80,7 @@ impl LaneState {
     }
 
     fn lane(&self, i: usize) -> State {
-        let v = |a: &L3| V3::new(a[0].lane(i), a[1].lane(i), a[2].lane(i));
+        let v = |a: &[T; 3]| V3::new(a[0].lane(i), a[1].lane(i), a[2].lane(i));
         let mut xc = CtrlState::zeros();
         xc.fixed_rows_mut::<3>(0).copy_from(&v(&self.int_s));
         State {
@@ -94,7 +94,7 @@ impl LaneState {
     }
 
     fn set_lane(&mut self, i: usize, x: &State) {
-        let set = |a: &mut L3, v: V3| (0..3).for_each(|j| a[j].0[i] = v[j]);
+        let set = |a: &mut [T; 3], v: V3| (0..3).for_each(|j| a[j].set_lane(i, v[j]));
         set(&mut self.q, x.q);
         set(&mut self.qd, x.qd);
         set(&mut self.u_f, x.u_f);
@@ -105,25 +105,25 @@ impl LaneState {
 }
 
 /// Up to [`LANES`] runs of one lockstep group, stepped together.
-pub(super) struct LaneGroup {
+pub(super) struct LaneGroup<T> {
     /// Indices of the runs in the group's slice (padding lanes repeat the
     /// first and are never written back).
     runs: [usize; LANES],
     live: usize,
     done: [bool; LANES],
     law: PidSmc,
-    gamma: L3,
-    scale: Lanes,
-    phases: Vec<(usize, PlantCoefficients<Lanes>)>,
+    gamma: [T; 3],
+    scale: T,
+    phases: Vec<(usize, PlantCoefficients<T>)>,
     phase: usize,
-    plant: PlantCoefficients<Lanes>,
+    plant: PlantCoefficients<T>,
     next_phase_step: usize,
-    x: LaneState,
+    x: LaneState<T>,
     dt: f64,
     n_steps: usize,
 }
 
-impl LaneGroup {
+impl<T: Lane> LaneGroup<T> {
     /// Whether `run` can be stepped in lanes.
     pub(super) fn qualifies(run: &Run<'_>) -> bool {
         matches!(run.controller, ControllerSpec::PidSmc(_))
@@ -142,19 +142,20 @@ impl LaneGroup {
             && a.phases.iter().zip(&b.phases).all(|(p, q)| p.0 == q.0)
     }
 
-    /// A group of the runs `idx` (1 to LANES of them) of `runs`.
+    /// A group of the runs `idx` (1 to `T::WIDTH` of them) of `runs`.
     pub(super) fn new(runs: &[Run<'_>], idx: &[usize]) -> Self {
-        let live = idx.len();
+        let live = idx.len().min(T::WIDTH);
         let lane_runs: [usize; LANES] = std::array::from_fn(|i| idx[i.min(live - 1)]);
+        let width = &lane_runs[..T::WIDTH];
         let first = &runs[lane_runs[0]];
         let law = match first.controller {
             ControllerSpec::PidSmc(c) => *c,
             _ => unreachable!("LaneGroup::qualifies checked the law"),
         };
         let g = first.gamma.unwrap_or_default();
-        let phases: Vec<(usize, PlantCoefficients<Lanes>)> = (0..first.phases.len())
+        let phases: Vec<(usize, PlantCoefficients<T>)> = (0..first.phases.len())
             .map(|k| {
-                let plants = lane_runs.map(|r| runs[r].phases[k].1);
+                let plants: Vec<_> = width.iter().map(|&r| runs[r].phases[k].1).collect();
                 (first.phases[k].0, PlantCoefficients::gather(&plants))
             })
             .collect();
@@ -163,13 +164,13 @@ impl LaneGroup {
             live,
             done: std::array::from_fn(|i| i >= live),
             law,
-            gamma: [Lanes::splat(g[0]), Lanes::splat(g[1]), Lanes::splat(g[2])],
-            scale: Lanes::from_fn(|i| runs[lane_runs[i]].scale),
+            gamma: [T::splat(g[0]), T::splat(g[1]), T::splat(g[2])],
+            scale: T::from_lanes(|i| runs[lane_runs[i]].scale),
             plant: phases[0].1,
             next_phase_step: phases.get(1).map_or(usize::MAX, |p| p.0),
             phases,
             phase: 0,
-            x: LaneState::gather(lane_runs.map(|r| &runs[r].x)),
+            x: LaneState::gather(&width.iter().map(|&r| &runs[r].x).collect::<Vec<_>>()),
             dt: first.dt,
             n_steps: first.n_steps,
         }
@@ -181,8 +182,8 @@ impl LaneGroup {
 
     /// The filtered, ideal branch of `Loop::rhs`, lane by lane.
     #[inline(always)]
-    fn rhs(&self, x: &LaneState, r: &RefSample, tau_d: V3) -> (LaneState, (L3, L3)) {
-        let s = Lanes::splat;
+    fn rhs(&self, x: &LaneState<T>, r: &RefSample, tau_d: V3) -> (LaneState<T>, ([T; 3], [T; 3])) {
+        let s = T::splat;
         let tau_d = [
             s(tau_d[0]) * self.scale,
             s(tau_d[1]) * self.scale,
@@ -213,7 +214,7 @@ impl LaneGroup {
             self.next_phase_step = self.phases.get(self.phase + 1).map_or(usize::MAX, |p| p.0);
         }
         let (x_next, (e, u_app)) = rk4_step_nodes(
-            |node, xs: &LaneState| self.rhs(xs, &nodes.r[node], nodes.tau_d[node]),
+            |node, xs: &LaneState<T>| self.rhs(xs, &nodes.r[node], nodes.tau_d[node]),
             &self.x,
             self.dt,
         );
@@ -225,7 +226,7 @@ impl LaneGroup {
                 continue;
             }
             let run = &mut runs[self.runs[i]];
-            let lane = |a: &L3| V3::new(a[0].lane(i), a[1].lane(i), a[2].lane(i));
+            let lane = |a: &[T; 3]| V3::new(a[0].lane(i), a[1].lane(i), a[2].lane(i));
             run.bm.observe(n, &lane(&e), &lane(&u_app));
             if runaway[i] || steps == self.n_steps {
                 let x = self.x.lane(i);
