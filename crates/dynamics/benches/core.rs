@@ -6,21 +6,19 @@
 //!
 //! | group | what one iteration is | throughput unit |
 //! |---|---|---|
+//! | `derivative/<law>` | `closed_loop::Derivative::eval`: the closed-loop right-hand side one RK4 stage evaluates (time signals given) | evaluations |
 //! | `standard_test/<law>` | `simulate` of the paper's standard test, 10 s at `dt = 1e-4` (quick: 1 s), step-size check on | RK4 steps |
 //! | `rk4_step/<law>` | `simulate` with `t_final = dt`: one RK4 step **plus the set-up** of a run (validation, plant phases, the extra boundary evaluation), step-size check off | RK4 steps |
 //! | `rk4_100_steps/<law>` | the same with `t_final = 100 dt`; `(t_100 - t_1) / 99` is the marginal cost of one step | RK4 steps |
 //! | `batch_256/pid_smc_*` | `sweep::run_batch` of 256 samples of the standard test (`robot.mass[0]` in 0.8..1.2 kg), 10 s (quick: 0.1 s), on all cores and on 1 thread; step-size check off (it is `step_bound` per sample, benched below; Python's `run_batch(validate=True)` adds it) | simulation x RK4 steps |
 //! | `step_bound/<law>` | `stability::step_bound` of the standard test (36 Jacobians and their eigenvalues) | bounds |
-//!
-//! There is no public hook for the closed-loop derivative of one law, so
-//! `rk4_step` stands in for it (four derivative evaluations per step plus
-//! one at the final boundary).
 
 use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion, SamplingMode, Throughput};
+use dynamics::closed_loop::Derivative;
 use dynamics::sweep::{run_batch, Overrides};
 use dynamics::{simulate, ControllerSpec, Scenario, SimOptions};
 
@@ -83,6 +81,20 @@ fn standard_test(c: &mut Criterion) {
     group.finish();
 }
 
+fn derivative(c: &mut Criterion) {
+    let sc = Scenario::paper();
+    let mut group = c.benchmark_group("derivative");
+    group.throughput(Throughput::Elements(1));
+    for name in LAWS {
+        let ctrl = law(name);
+        // At 2.5 s: every disturbance term on, before the event.
+        let d = Derivative::new(&sc, &ctrl, 2.5).expect("derivative");
+        let x = d.initial_state(&sc);
+        group.bench_function(name, |b| b.iter(|| d.eval(black_box(&x))));
+    }
+    group.finish();
+}
+
 fn rk4_steps(c: &mut Criterion) {
     for (group_name, n) in [("rk4_step", 1u64), ("rk4_100_steps", 100)] {
         let sc = scenario(n as f64 * DT);
@@ -140,6 +152,6 @@ fn step_bound(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = config();
-    targets = standard_test, rk4_steps, batch, step_bound
+    targets = derivative, standard_test, rk4_steps, batch, step_bound
 }
 criterion_main!(benches);

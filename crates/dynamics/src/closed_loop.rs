@@ -3,6 +3,19 @@
 //! State: `q, qd` (robot), `u_f` (filter, eq 13), the controller's own
 //! states, and the IAE/ISV integrals (eqs 62-63), all advanced together by
 //! RK4 with the controller evaluated at every stage.
+//!
+//! Two step kernels, one per kind of run:
+//!
+//! - PID-SMC with ideal measurement (the paper's law, and what sweeps
+//!   run most) goes through the generic kernel of `closed_loop/lanes.rs`: the physics
+//!   generic over [`crate::real::Real`], `f64` for a lone run and four
+//!   samples per SIMD lane group in a batch, bit-identical either way;
+//! - every other law, and the measured mode, goes through `Loop::rhs`
+//!   (nalgebra, one run at a time).
+//!
+//! Both read the time signals from one [`Signals`] per lockstep group
+//! (`run_lockstep`), so a batch evaluates the reference and the
+//! disturbance once per step for all its samples.
 
 use crate::controllers::{ControllerSpec, CtrlState, Ctx, Law};
 use crate::error::{Error, Result};
@@ -25,7 +38,7 @@ pub const RUNAWAY_Q: f64 = 1e4;
 pub const RUNAWAY_QD: f64 = 1e6;
 
 mod lanes;
-use lanes::LaneGroup;
+use lanes::{kernel_derivative, LaneGroup};
 
 /// A group of runs in the generic step kernel.
 // Unboxed on purpose: a handful per block, stepped in the hot loop.
@@ -193,6 +206,76 @@ impl Loop<'_> {
             ControllerSpec::Iosmc(c) => c.control(&ctx, xc),
             ControllerSpec::OpenLoop(c) => c.control(&ctx, xc),
         }
+    }
+}
+
+/// The closed-loop right-hand side at one time: what one RK4 stage of a
+/// run evaluates (ideal measurement), for benchmarks and tests. PID-SMC
+/// goes through the generic step kernel (its `f64` case), the other laws
+/// through the nalgebra path, as in a run.
+pub struct Derivative<'a> {
+    controller: &'a ControllerSpec,
+    nominal: Plant,
+    plant: PlantCoefficients,
+    scale: f64,
+    t: f64,
+    r: RefSample,
+    tau_d: V3,
+}
+
+impl<'a> Derivative<'a> {
+    /// The right-hand side of `controller` on `sc` at time `t`: the plant
+    /// phase, reference and active disturbance terms of that time.
+    pub fn new(sc: &Scenario, controller: &'a ControllerSpec, t: f64) -> Result<Self> {
+        sc.validate()?;
+        controller.validate()?;
+        crate::error::Range::Finite.check_all("t", &[t])?;
+        let phases = sc.plant_phases();
+        let plant = phases
+            .iter()
+            .rev()
+            .find(|(t0, _)| *t0 <= t)
+            .map_or(phases[0].1, |p| p.1);
+        let on = &sc.disturbance.t_on;
+        let mut unscaled = sc.disturbance.clone();
+        unscaled.scale = 1.0;
+        Ok(Self {
+            controller,
+            nominal: sc.nominal_plant(),
+            plant: plant.coefficients(),
+            scale: sc.disturbance.scale,
+            t,
+            r: sc.trajectory.sample(t),
+            tau_d: unscaled.torque(t, |k| t >= on[k]),
+        })
+    }
+
+    /// The initial state of a run of `sc` under this controller.
+    pub fn initial_state(&self, sc: &Scenario) -> State {
+        State {
+            q: V3::from(sc.initial.q),
+            qd: V3::from(sc.initial.qd),
+            u_f: V3::zeros(),
+            xc: self.controller.law().initial_state(&self.nominal),
+            iae: V3::zeros(),
+            isv: V3::zeros(),
+        }
+    }
+
+    /// `dx/dt` at `x`.
+    #[inline]
+    pub fn eval(&self, x: &State) -> State {
+        if let ControllerSpec::PidSmc(law) = self.controller {
+            return kernel_derivative(&self.plant, law, self.scale, x, &self.r, self.tau_d);
+        }
+        let lp = Loop {
+            plant: &self.plant,
+            nominal: &self.nominal,
+            controller: self.controller,
+            gamma: self.controller.law().filter(),
+            held: None,
+        };
+        lp.rhs(self.t, x, self.r, self.tau_d * self.scale).0
     }
 }
 
@@ -657,4 +740,49 @@ pub(crate) fn run_lockstep(
         run.close(current);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The generic kernel's right-hand side is `Loop::rhs`'s filtered,
+    /// ideal branch operation for operation: bit-identical derivatives.
+    #[test]
+    fn kernel_rhs_is_loop_rhs_bit_for_bit() {
+        let mut sc = Scenario::paper();
+        sc.disturbance.scale = 1.3;
+        let c = ControllerSpec::by_name("pid_smc").unwrap();
+        for k in 0..50 {
+            let t = 0.123 * k as f64;
+            let d = Derivative::new(&sc, &c, t).unwrap();
+            let x0 = d.initial_state(&sc);
+            let f = k as f64;
+            let x = State {
+                q: x0.q + V3::new(0.1 * f.sin(), -0.05 * f, 0.3 * f.cos()),
+                qd: V3::new(f.cos(), 0.5 - 0.1 * f, -0.0),
+                u_f: V3::new(3.0 * f.sin(), -2.0, 0.01 * f),
+                xc: CtrlState::from_fn(|i, _| if i < 3 { 0.02 * f - i as f64 } else { 0.0 }),
+                ..x0
+            };
+            let lp = Loop {
+                plant: &d.plant,
+                nominal: &d.nominal,
+                controller: &c,
+                gamma: c.law().filter(),
+                held: None,
+            };
+            let want = lp.rhs(t, &x, d.r, d.tau_d * d.scale).0;
+            let got = d.eval(&x);
+            let bits = |s: &State| {
+                let v: Vec<u64> = [s.q, s.qd, s.u_f, s.iae, s.isv]
+                    .iter()
+                    .flat_map(|v| v.iter().map(|x| x.to_bits()))
+                    .chain(s.xc.iter().map(|x| x.to_bits()))
+                    .collect();
+                v
+            };
+            assert_eq!(bits(&got), bits(&want), "t = {t}");
+        }
+    }
 }

@@ -116,8 +116,8 @@ impl Plant {
 /// (gravity is zero: the SCARA's joint axes are vertical). About 40 flops
 /// and one `sin_cos` per evaluation.
 ///
-/// Generic over the scalar ([`Real`]): `f64` for one run, [`Lanes`] for
-/// several samples at once ([`crate::real::Lanes`]), with the same
+/// Generic over the scalar ([`Real`]): `f64` for one run,
+/// [`crate::real::Lanes`] for several samples at once, with the same
 /// operations in the same order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantCoefficients<T = f64> {

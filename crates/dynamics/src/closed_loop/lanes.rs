@@ -183,26 +183,7 @@ impl<T: Lane> LaneGroup<T> {
     /// The filtered, ideal branch of `Loop::rhs`, lane by lane.
     #[inline(always)]
     fn rhs(&self, x: &LaneState<T>, r: &RefSample, tau_d: V3) -> (LaneState<T>, ([T; 3], [T; 3])) {
-        let s = T::splat;
-        let tau_d = [
-            s(tau_d[0]) * self.scale,
-            s(tau_d[1]) * self.scale,
-            s(tau_d[2]) * self.scale,
-        ];
-        let qdd = self.plant.acceleration_of(x.q, x.qd, x.u_f, tau_d);
-        let e = zip3([s(r.q[0]), s(r.q[1]), s(r.q[2])], x.q, |a, b| a - b);
-        let de = zip3([s(r.qd[0]), s(r.qd[1]), s(r.qd[2])], x.qd, |a, b| a - b);
-        let dde = zip3([s(r.qdd[0]), s(r.qdd[1]), s(r.qdd[2])], qdd, |a, b| a - b);
-        let (u, s_dot) = self.law.law_of(e, de, dde, x.int_s);
-        let d = LaneState {
-            q: x.qd,
-            qd: qdd,
-            u_f: zip3(self.gamma, zip3(u, x.u_f, |a, b| a - b), |g, v| g * v), // eq 13
-            int_s: s_dot,
-            iae: e.map(Real::abs),
-            isv: zip3(x.u_f, x.u_f, |a, b| a * b),
-        };
-        (d, (e, x.u_f))
+        kernel_rhs(&self.plant, &self.law, self.gamma, self.scale, x, r, tau_d)
     }
 
     /// Step `n` of every live lane; a lane that diverges or finishes is
@@ -248,4 +229,49 @@ impl<T: Lane> LaneGroup<T> {
             }
         }
     }
+}
+
+/// The kernel's right-hand side: the filtered, ideal branch of `Loop::rhs`,
+/// lane by lane. Returns the derivative and the stage's `(e, u_app)`.
+#[inline(always)]
+fn kernel_rhs<T: Lane>(
+    plant: &PlantCoefficients<T>,
+    law: &PidSmc,
+    gamma: [T; 3],
+    scale: T,
+    x: &LaneState<T>,
+    r: &RefSample,
+    tau_d: V3,
+) -> (LaneState<T>, ([T; 3], [T; 3])) {
+    let s = T::splat;
+    let tau_d = [s(tau_d[0]) * scale, s(tau_d[1]) * scale, s(tau_d[2]) * scale];
+    let qdd = plant.acceleration_of(x.q, x.qd, x.u_f, tau_d);
+    let e = zip3([s(r.q[0]), s(r.q[1]), s(r.q[2])], x.q, |a, b| a - b);
+    let de = zip3([s(r.qd[0]), s(r.qd[1]), s(r.qd[2])], x.qd, |a, b| a - b);
+    let dde = zip3([s(r.qdd[0]), s(r.qdd[1]), s(r.qdd[2])], qdd, |a, b| a - b);
+    let (u, s_dot) = law.law_of(e, de, dde, x.int_s);
+    let d = LaneState {
+        q: x.qd,
+        qd: qdd,
+        u_f: zip3(gamma, zip3(u, x.u_f, |a, b| a - b), |g, v| g * v), // eq 13
+        int_s: s_dot,
+        iae: e.map(Real::abs),
+        isv: zip3(x.u_f, x.u_f, |a, b| a * b),
+    };
+    (d, (e, x.u_f))
+}
+
+/// [`kernel_rhs`] for one run: the derivative at `x` (PID-SMC, ideal
+/// measurement), as a [`State`].
+pub(super) fn kernel_derivative(
+    plant: &PlantCoefficients,
+    law: &PidSmc,
+    scale: f64,
+    x: &State,
+    r: &RefSample,
+    tau_d: V3,
+) -> State {
+    let g = law.gamma;
+    let xs = LaneState::<f64>::gather(&[x]);
+    kernel_rhs(plant, law, g, scale, &xs, r, tau_d).0.lane(0)
 }
