@@ -24,29 +24,34 @@ import pidsmc
 from pidsmc import _core
 
 
-def _median_time(fn: object, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()  # type: ignore[operator]
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
-
-
-def thread_scaling(sc: pidsmc.Scenario, n: int, repeats: int) -> dict[str, float]:
+def thread_scaling(sc: pidsmc.Scenario, n: int, repeats: int) -> dict[str, object]:
+    """``run_batch`` of the same samples on 1 and 2 threads, alternately."""
     masses = np.linspace(0.8, 1.2, n)
-
-    def run(threads: int) -> None:
-        _core.run_batch(
-            sc, "pid_smc", ["robot.mass[0]"], [masses], n_threads=threads, validate=False
-        )
-
-    one = _median_time(lambda: run(1), repeats)
-    two = _median_time(lambda: run(2), repeats)
-    return {"samples": n, "t_1_thread_s": one, "t_2_threads_s": two, "speedup": one / two}
+    times: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(repeats):
+        for threads in (1, 2):
+            start = time.perf_counter()
+            _core.run_batch(
+                sc, "pid_smc", ["robot.mass[0]"], [masses], n_threads=threads, validate=False
+            )
+            times[threads].append(time.perf_counter() - start)
+    one, two = float(np.median(times[1])), float(np.median(times[2]))
+    return {
+        "samples": n,
+        "repeats": repeats,
+        "t_1_thread_s": one,
+        "t_2_threads_s": two,
+        "times_1_thread_s": times[1],
+        "times_2_threads_s": times[2],
+        "speedup": one / two,
+    }
 
 
 def python_overhead(sc: pidsmc.Scenario, n: int, repeats: int) -> dict[str, float]:
+    """The same samples through ``pidsmc.sweep`` (sampling table, chunks,
+    Parquet, progress bar) and straight through the Rust batch runner
+    (``validate_batch`` + ``run_batch``), timed alternately so a drifting
+    machine affects both alike."""
     masses = np.linspace(0.8, 1.2, n)
     samples = pidsmc.sampling.grid({"robot.mass[0]": list(masses)})
 
@@ -60,13 +65,22 @@ def python_overhead(sc: pidsmc.Scenario, n: int, repeats: int) -> dict[str, floa
         with tempfile.TemporaryDirectory() as d:
             pidsmc.sweep(sc, samples, controllers=["pid_smc"], progress=True, out=Path(d) / "r")
 
-    t_direct = _median_time(direct, repeats)
-    t_layer = _median_time(layer, repeats)
+    t_direct: list[float] = []
+    t_layer: list[float] = []
+    for _ in range(repeats):
+        for fn, times in ((direct, t_direct), (layer, t_layer)):
+            start = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - start)
+    d, s = float(np.median(t_direct)), float(np.median(t_layer))
     return {
         "samples": n,
-        "direct_s": t_direct,
-        "sweep_s": t_layer,
-        "overhead_percent": 100 * (t_layer / t_direct - 1),
+        "repeats": repeats,
+        "direct_s": d,
+        "sweep_s": s,
+        "direct_times_s": t_direct,
+        "sweep_times_s": t_layer,
+        "overhead_percent": 100 * (s / d - 1),
     }
 
 
@@ -77,7 +91,7 @@ sc = pidsmc.paper_scenario().with_params({"t_final": 0.002})
 s = pidsmc.sampling.grid({"robot.mass[0]": list(np.linspace(0.8, 1.2, n))})
 df = pidsmc.sweep(sc, s, controllers=["ctc"], progress=False, validate=False)
 assert len(df) == n
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+print(int(df.memory_usage(deep=True).sum()), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 
 
@@ -87,7 +101,9 @@ def peak_memory(sizes: list[int]) -> dict[str, float]:
         res = subprocess.run(
             [sys.executable, "-c", _CHILD, str(n)], capture_output=True, text=True, check=True
         )
-        out[f"peak_rss_mib_{n}"] = int(res.stdout.split()[-1]) / 1024
+        table, rss = res.stdout.split()[-2:]
+        out[f"peak_rss_mib_{n}"] = int(rss) / 1024
+        out[f"table_mib_{n}"] = int(table) / 2**20
     return out
 
 
@@ -97,12 +113,12 @@ def main() -> int:
     args = p.parse_args()
     horizon = 1.0 if args.quick else 10.0
     sc = pidsmc.paper_scenario().with_params({"t_final": horizon})
-    repeats = 1 if args.quick else 3
+    repeats = 1 if args.quick else 5
     results: dict[str, object] = {
         "machine": {"nproc": os.cpu_count()},
         "horizon_s": horizon,
-        "threads": thread_scaling(sc, 16 if args.quick else 64, repeats),
-        "python_layer": python_overhead(sc, 16 if args.quick else 64, repeats),
+        "threads": thread_scaling(sc, 16 if args.quick else 256, repeats),
+        "python_layer": python_overhead(sc, 16 if args.quick else 128, repeats),
         "memory": peak_memory([1_000, 10_000] if args.quick else [1_000, 100_000]),
     }
     if not args.quick:

@@ -12,6 +12,7 @@ use crate::controllers::ControllerSpec;
 use crate::error::{Error, Result};
 use crate::metrics::Metrics;
 use crate::params::{ParamRef, Params};
+use crate::real::LANES;
 use crate::scenario::Scenario;
 
 /// Parameter overrides of a batch: one column per path, each holding
@@ -152,8 +153,10 @@ pub fn run_batch_seeded(
 ) -> Vec<Row> {
     let n = overrides.n_samples();
     // Blocks small enough to keep every thread busy, large enough to share
-    // the time signals; the block size does not change any result.
-    let block = (n / (4 * rayon::current_num_threads().max(1))).clamp(1, LOCKSTEP_BLOCK);
+    // the time signals, and whole lane groups (a block of 2 would step a
+    // half-empty group of 4); the block size does not change any result.
+    let per_thread = n / (4 * rayon::current_num_threads().max(1));
+    let block = per_thread.next_multiple_of(LANES).clamp(LANES, LOCKSTEP_BLOCK);
     let job = Job {
         base,
         controller,

@@ -2,6 +2,7 @@
 //! parallel in Rust, metrics only.
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
 use std::time::Duration;
 
 use dynamics::closed_loop::Status;
@@ -108,14 +109,25 @@ fn interruptible<T: Send>(
     let stop = AtomicBool::new(false);
     let out = py.detach(|| {
         std::thread::scope(|s| {
-            let worker = s.spawn(|| pool.install(|| work(&stop)));
-            while !worker.is_finished() {
-                std::thread::sleep(Duration::from_millis(20));
-                if Python::attach(|py| py.check_signals().is_err()) {
-                    stop.store(true, Ordering::Relaxed);
+            // The result arrives on a channel, so the wait ends as soon as
+            // the work does (a sleep loop would round every call up to its
+            // period); in between, signals are checked every 20 ms.
+            let (tx, rx) = mpsc::channel();
+            let (stop, work) = (&stop, work);
+            s.spawn(move || {
+                let _ = tx.send(pool.install(|| work(stop)));
+            });
+            loop {
+                match rx.recv_timeout(Duration::from_millis(20)) {
+                    Ok(out) => return out,
+                    Err(mpsc::RecvTimeoutError::Timeout) => {
+                        if Python::attach(|py| py.check_signals().is_err()) {
+                            stop.store(true, Ordering::Relaxed);
+                        }
+                    }
+                    Err(mpsc::RecvTimeoutError::Disconnected) => panic!("batch worker panicked"),
                 }
             }
-            worker.join().expect("batch worker panicked")
         })
     });
     (!stop.load(Ordering::Relaxed)).then_some(out)
