@@ -118,7 +118,7 @@ def main() -> int:
         "machine": {"nproc": os.cpu_count()},
         "horizon_s": horizon,
         "threads": thread_scaling(sc, 16 if args.quick else 256, repeats),
-        "python_layer": python_overhead(sc, 16 if args.quick else 128, repeats),
+        "python_layer": python_overhead(sc, 16 if args.quick else 1024, repeats),
         "memory": peak_memory([1_000, 10_000] if args.quick else [1_000, 100_000]),
     }
     if not args.quick:

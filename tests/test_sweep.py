@@ -120,7 +120,8 @@ def test_controller_objects_and_labels() -> None:
 
 def test_default_chunk_size() -> None:
     assert default_chunk_size(10) == 10
-    assert default_chunk_size(1000) == 64
+    assert default_chunk_size(1000) == 256
+    assert default_chunk_size(30_000) == 300
     assert default_chunk_size(100_000) == 1000
     assert default_chunk_size(10_000_000) == 4096
 

@@ -252,13 +252,14 @@ def _check_int(name: str, value: int | None, minimum: int, allow_none: bool) -> 
 
 
 def default_chunk_size(n: int) -> int:
-    """The default chunk size for ``n`` samples: ``clamp(ceil(n / 100), 64, 4096)``, <= n.
+    """The default chunk size for ``n`` samples: ``clamp(ceil(n / 100), 256, 4096)``, <= n.
 
     About a hundred chunks per controller for large sweeps (fine progress,
-    little work lost to a kill), at least 64 samples per call so the batch
-    runner's threads stay busy.
+    little work lost to a kill), at least 256 samples per call: each call
+    ends with its threads finishing their last blocks at different times,
+    and with 64-sample chunks that idle tail cost ~5 % of a sweep.
     """
-    return max(1, min(n, min(4096, max(64, math.ceil(n / 100)))))
+    return max(1, min(n, min(4096, max(256, math.ceil(n / 100)))))
 
 
 @dataclasses.dataclass(frozen=True)
