@@ -797,7 +797,7 @@ def sweep(
        chunk holding the first bad sample, once the chunks before it have run
        (and are kept with ``out=``).
     2. **Chunks.** Samples are cut into chunks of ``chunk_size`` (default
-       ``clamp(ceil(n / 100), 64, 4096)``); each (chunk, controller) pair is one
+       ``clamp(ceil(n / 100), 256, 4096)``); each (chunk, controller) pair is one
        call of the Rust batch runner (``pidsmc._core.run_batch``: rayon, GIL
        released), chunk-major so a partial result covers every controller. A
        tqdm bar counts runs (samples x controllers).
