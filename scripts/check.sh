@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every check of the project, from a fresh clone: installs what it needs
 # (into ./.venv unless a virtual environment is active), then runs
-# rustfmt, clippy, cargo test, ruff, mypy, stubtest, pytest, and installs
+# rustfmt, clippy, cargo test, ruff, mypy, stubtest, pytest, the benchmarks'
+# short profiles, and installs
 # the built wheel into a fresh venv with no Rust toolchain on PATH.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,7 +30,7 @@ rm -rf dist
 maturin build --profile ci -q -o dist
 wheel=$(ls dist/pidsmc-*.whl)
 python -m pip install -q --force-reinstall --no-deps "$wheel"
-python -m pip install -q "${wheel}[dev]"
+python -m pip install -q "${wheel}[dev,bench]"
 
 step "ruff"
 ruff format --check python tests
@@ -40,6 +41,16 @@ step "stubtest"
 python -m mypy.stubtest pidsmc._core
 step "pytest"
 pytest -q
+
+step "benchmarks, short profiles (smoke: they build and run; compare.py fails if a baseline disagrees with pidsmc)"
+PIDSMC_BENCH_QUICK=1 cargo bench --profile ci -p pidsmc-dynamics --bench core -- --noplot > /dev/null
+bench_out=$(mktemp -d)
+python benches/compare.py --quick --out "$bench_out/results.json" > "$bench_out/compare.txt" || {
+  cat "$bench_out/compare.txt"
+  exit 1
+}
+tail -n 12 "$bench_out/compare.txt"
+rm -rf "$bench_out"
 
 step "the wheel in a fresh venv, no Rust toolchain on PATH"
 fresh=$(mktemp -d)
