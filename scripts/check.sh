@@ -43,8 +43,13 @@ step "pytest"
 pytest -q
 
 step "benchmarks, short profiles (smoke: they build and run; compare.py fails if a baseline disagrees with pidsmc)"
-PIDSMC_BENCH_QUICK=1 cargo bench --profile ci -p pidsmc-dynamics --bench core -- --noplot > /dev/null
 bench_out=$(mktemp -d)
+PIDSMC_BENCH_QUICK=1 cargo bench --profile ci -p pidsmc-dynamics --bench core -- --noplot \
+  > "$bench_out/criterion.txt" 2>&1 || {
+  cat "$bench_out/criterion.txt"
+  exit 1
+}
+grep -c 'time:' "$bench_out/criterion.txt" | sed 's/^/criterion benches run: /'
 python benches/compare.py --quick --out "$bench_out/results.json" > "$bench_out/compare.txt" || {
   cat "$bench_out/compare.txt"
   exit 1
