@@ -626,3 +626,16 @@ def test_gil_is_released_during_simulate() -> None:
     assert len(during) >= 3, (len(during), duration)
     gaps = np.diff(np.concatenate([[t0], during, [t1]]))
     assert gaps.max() < 0.5 * duration, (gaps.max(), duration)
+
+
+@pytest.mark.parametrize("name", pidsmc.CONTROLLERS)
+def test_recorded_path_and_kernel_agree_bit_for_bit(name: str) -> None:
+    # A recorded run takes the general (nalgebra) step path; an unrecorded
+    # PID-SMC run takes the generic SIMD-lane kernel (docs/performance.md).
+    # Both must give the same numbers bit for bit, through the switches and
+    # the event at 3 s.
+    sc = pidsmc.paper_scenario().with_params({"t_final": 3.2})
+    plain = pidsmc.simulate(sc, name, dt=1e-4).metrics()
+    recorded = pidsmc.simulate(sc, name, dt=1e-4, record_every=100).metrics()
+    assert plain == recorded
+    assert plain["status"] == "ok"
