@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::actuator::Actuator;
 use crate::real::{Lane, Real};
-use crate::robot::{Manipulator, Scara, ScaraCoefficients};
+use crate::robot::{coriolis_entries, Manipulator, Scara, ScaraCoefficients};
 use crate::{M3, V3};
 
 /// Robot and actuators, voltage in, joint acceleration out.
@@ -180,11 +180,7 @@ impl<T: Real> PlantCoefficients<T> {
         let [a11, a12, a22, a33] = self.inertia_const;
         let a11 = a11 + self.inertia_cos[0] * c2;
         let a12 = a12 + self.inertia_cos[1] * c2;
-        let [k11, k12a, k12b, k21] = self.coriolis;
-        // ScaraCoefficients::coriolis_entries
-        let c11 = k11 * s2 * qd[1];
-        let c12 = s2 * (k12a * qd[0] + k12b * qd[1]);
-        let c21 = k21 * s2 * qd[0];
+        let (c11, c12, c21) = coriolis_entries(self.coriolis, s2, qd[0], qd[1]);
         let c_qd = [c11 * qd[0] + c12 * qd[1], c21 * qd[0], T::splat(0.0)];
         let b: [T; 3] = std::array::from_fn(|i| {
             let friction = self.damping[i] * qd[i] + self.coulomb[i] * qd[i].sgn();

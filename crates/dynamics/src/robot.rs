@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Range, Result};
+use crate::real::Real;
 use crate::{M3, V3};
 
 /// Rigid manipulator dynamics of eq 1 (torque side, joint coordinates).
@@ -219,13 +220,16 @@ impl ScaraCoefficients {
     /// `C11, C12, C21`, the only non-zero entries of `C`.
     #[inline]
     pub fn coriolis_entries(&self, s2: f64, qd: &V3) -> (f64, f64, f64) {
-        let (qd1, qd2) = (qd[0], qd[1]);
-        (
-            self.c11 * s2 * qd2,
-            s2 * (self.c12[0] * qd1 + self.c12[1] * qd2),
-            self.c21 * s2 * qd1,
-        )
+        coriolis_entries([self.c11, self.c12[0], self.c12[1], self.c21], s2, qd[0], qd[1])
     }
+}
+
+/// `C11, C12, C21` from the coefficients `[c11, c12[0], c12[1], c21]` of
+/// [`ScaraCoefficients`], for any [`Real`] (the step kernel's form).
+#[inline]
+pub fn coriolis_entries<T: Real>(k: [T; 4], s2: T, qd1: T, qd2: T) -> (T, T, T) {
+    let [c11, c12a, c12b, c21] = k;
+    (c11 * s2 * qd2, s2 * (c12a * qd1 + c12b * qd2), c21 * s2 * qd1)
 }
 
 impl Manipulator for Scara {
