@@ -530,3 +530,48 @@ def test_simulate_outcomes(mods: dict[str, Any], ctrl: Any, dt: float, record_ev
         assert np.all(np.isfinite(r.q))
     else:
         raise AssertionError(f"unknown status {r.status!r}")
+
+
+# --------------------------------------------------------------------------
+# batches against single runs
+# --------------------------------------------------------------------------
+
+_MASS = st.floats(0.05, 3.0, allow_nan=False)
+
+
+@settings(max_examples=60, parent=BASE)
+@given(
+    masses=st.lists(st.tuples(_MASS, _MASS, _MASS, st.floats(0.0, 3.0)), min_size=1, max_size=11),
+    controller=st.sampled_from(sorted(CLASSES)),
+    n_threads=st.sampled_from([1, 2]),
+)
+def test_batch_rows_are_the_single_runs_bit_for_bit(
+    masses: list[tuple[float, float, float, float]], controller: str, n_threads: int
+) -> None:
+    # Any batch size (lane groups of 4, partly filled), any masses and
+    # disturbance scale, either thread count: every row of run_batch is
+    # what simulate() gives for that sample, bit for bit: the same metrics
+    # (a run that diverges does so at the same time), or the same refusal
+    # (a step beyond the sample's stability bound).
+    sc = SC.with_params({"t_final": 0.03})
+    paths = ["robot.mass[0]", "robot.mass[1]", "robot.mass[2]", "disturbance.scale"]
+    cols: list[Any] = [np.array([m[k] for m in masses]) for k in range(4)]
+    out = pidsmc._core.run_batch(
+        sc, controller, paths, cols, dt=1e-4, n_threads=n_threads, validate=False
+    )
+    for i, m in enumerate(masses):
+        try:
+            r = pidsmc.simulate(
+                sc.with_params(dict(zip(paths, m, strict=True))), controller, dt=1e-4
+            )
+        except pidsmc.PidsmcError as e:
+            event("refused")
+            assert out["status"][i] == "invalid"
+            assert out["error"][i] == str(e)
+            continue
+        event(r.status)
+        assert out["status"][i] == r.status
+        if r.status == "diverged":
+            assert out["diverged_at"][i] == r.diverged_at
+        for name in ("iae", "isv", "max_error", "chattering"):
+            np.testing.assert_array_equal(np.asarray(out[name])[i], getattr(r, name), err_msg=name)
