@@ -32,13 +32,21 @@ use crate::stability;
 use crate::trajectory::RefSample;
 use crate::V3;
 
+/// The runaway rule for one state entry: not finite, or `|x|` beyond
+/// `limit` (`f64::MAX` for "finite only").
+#[inline]
+fn exceeds(x: f64, limit: f64) -> bool {
+    let m = x.abs();
+    m.is_nan() || m > limit
+}
+
 /// A run is stopped as diverged if `|q|` exceeds this (rad) ...
 pub const RUNAWAY_Q: f64 = 1e4;
 /// ... or `|qd|` exceeds this (rad/s), or any state is not finite.
 pub const RUNAWAY_QD: f64 = 1e6;
 
 mod lanes;
-use lanes::{kernel_derivative, LaneGroup};
+use lanes::{compatible, kernel_derivative, qualifies, LaneGroup};
 
 /// A group of runs in the generic step kernel.
 // Unboxed on purpose: a handful per block, stepped in the hot loop.
@@ -58,6 +66,46 @@ impl Group {
             _ => return false,
         }
         true
+    }
+}
+
+/// The plant of each phase (before and after each event) with the step it
+/// starts at, and the phase of the current step. `P` is the plant of one
+/// run or of a lane group.
+#[derive(Debug, Clone)]
+struct Phases<P> {
+    list: Vec<(usize, P)>,
+    phase: usize,
+    /// `list[phase].1`, copied so the stages read it without indexing.
+    current: P,
+    /// First step of the next phase (`usize::MAX` after the last).
+    next_start: usize,
+}
+
+impl<P: Copy> Phases<P> {
+    /// `list` is in step order and starts at step 0.
+    fn new(list: Vec<(usize, P)>) -> Self {
+        Self {
+            current: list[0].1,
+            next_start: list.get(1).map_or(usize::MAX, |p| p.0),
+            list,
+            phase: 0,
+        }
+    }
+
+    /// Move to the phase of step `n` (steps must not go back).
+    #[inline]
+    fn advance(&mut self, n: usize) {
+        while n >= self.next_start {
+            self.phase += 1;
+            self.current = self.list[self.phase].1;
+            self.next_start = self.list.get(self.phase + 1).map_or(usize::MAX, |p| p.0);
+        }
+    }
+
+    /// Whether both switch on the same steps.
+    fn same_starts<Q>(&self, other: &Phases<Q>) -> bool {
+        self.list.len() == other.list.len() && self.list.iter().zip(&other.list).all(|(a, b)| a.0 == b.0)
     }
 }
 
@@ -106,15 +154,13 @@ impl State {
     }
 
     fn is_runaway(&self) -> bool {
-        let all_finite = self
-            .q
-            .iter()
-            .chain(self.qd.iter())
-            .chain(self.u_f.iter())
-            .all(|v| v.is_finite())
-            && self.xc.iter().all(|v| v.is_finite())
-            && self.iae.iter().chain(self.isv.iter()).all(|v| v.is_finite());
-        !all_finite || self.q.amax() > RUNAWAY_Q || self.qd.amax() > RUNAWAY_QD
+        let over = |v: &[f64], limit: f64| v.iter().any(|&x| exceeds(x, limit));
+        over(self.q.as_slice(), RUNAWAY_Q)
+            || over(self.qd.as_slice(), RUNAWAY_QD)
+            || [self.u_f, self.iae, self.isv]
+                .iter()
+                .any(|v| over(v.as_slice(), f64::MAX))
+            || over(self.xc.as_slice(), f64::MAX)
     }
 }
 
@@ -439,18 +485,13 @@ fn run(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions, n_steps: u
 /// time signals, which the caller supplies, so that a batch can step many
 /// runs in lockstep with one [`Signals`] (see [`run_lockstep`]).
 ///
-/// The physics of a step is written once, in [`Run::step`]; a single
-/// simulation and a batch both go through it, so their results are
-/// bit-identical.
+/// [`Run::step`] is the general (nalgebra) step; a PID-SMC run with ideal
+/// measurement is stepped by the generic kernel of `lanes` instead, alone
+/// or with others, which writes its state back here when it ends.
 pub(crate) struct Run<'a> {
     controller: &'a ControllerSpec,
     nominal: Plant,
-    phases: Vec<(usize, PlantCoefficients)>,
-    phase: usize,
-    /// `phases[phase].1`, copied so the stages read it without indexing.
-    plant: PlantCoefficients,
-    /// First step of the next phase (`usize::MAX` after the last).
-    next_phase_step: usize,
+    phases: Phases<PlantCoefficients>,
     gamma: Option<V3>,
     held: Option<V3>,
     sensor: Option<Sensor>,
@@ -514,10 +555,7 @@ impl<'a> Run<'a> {
         Ok(Self {
             controller,
             nominal,
-            plant: phases[0].1,
-            next_phase_step: phases.get(1).map_or(usize::MAX, |p| p.0),
-            phases,
-            phase: 0,
+            phases: Phases::new(phases),
             gamma: law.filter(),
             held: None,
             sensor: measured.then(|| Sensor::new(&sc.measurement, ts, opts.seed, opts.stream)),
@@ -567,18 +605,9 @@ impl<'a> Run<'a> {
     }
 
     #[inline]
-    fn advance_phase(&mut self, n: usize) {
-        while n >= self.next_phase_step {
-            self.phase += 1;
-            self.plant = self.phases[self.phase].1;
-            self.next_phase_step = self.phases.get(self.phase + 1).map_or(usize::MAX, |p| p.0);
-        }
-    }
-
-    #[inline]
     fn looped(&self) -> Loop<'_> {
         Loop {
-            plant: &self.plant,
+            plant: &self.phases.current,
             nominal: &self.nominal,
             controller: self.controller,
             gamma: self.gamma,
@@ -590,21 +619,16 @@ impl<'a> Run<'a> {
     #[inline]
     fn step(&mut self, n: usize, nodes: &Nodes) {
         let dt = self.dt;
-        self.advance_phase(n);
+        self.phases.advance(n);
         let t = n as f64 * dt;
         if let Some(sensor) = self.sensor.as_mut() {
             if n % self.sample_every == 0 {
                 // Sample, run the law once, hold its output (ZOH).
                 let est = sensor.sample(&self.x.q);
                 let ts = self.sample_every as f64 * dt;
-                let lp = Loop {
-                    plant: &self.plant,
-                    nominal: &self.nominal,
-                    controller: self.controller,
-                    gamma: self.gamma,
-                    held: None,
-                };
-                let (u, dxc) = lp.law_at(t, est.q, est.qd, est.qdd, &self.x.xc, &nodes.r[0]);
+                let (u, dxc) = self
+                    .looped()
+                    .law_at(t, est.q, est.qd, est.qdd, &self.x.xc, &nodes.r[0]);
                 self.x.xc += dxc * ts;
                 self.held = Some(u);
             }
@@ -649,7 +673,7 @@ impl<'a> Run<'a> {
             return;
         }
         let n = self.steps;
-        self.advance_phase(n);
+        self.phases.advance(n);
         let t = n as f64 * self.dt;
         let (r, tau_d) = current;
         let (_, out) = self.looped().rhs(t, &self.x, r, tau_d * self.scale);
@@ -693,13 +717,10 @@ pub(crate) fn run_lockstep(
     // with each other), a lone one as f64. The others step one by one.
     let mut in_kernel = vec![false; runs.len()];
     let mut groups = Vec::new();
-    let mut pending: Vec<usize> = (0..runs.len())
-        .filter(|&i| LaneGroup::<f64>::qualifies(&runs[i]))
-        .collect();
+    let mut pending: Vec<usize> = (0..runs.len()).filter(|&i| qualifies(&runs[i])).collect();
     while let Some(&first) = pending.first() {
-        let (same, rest): (Vec<usize>, Vec<usize>) = pending
-            .iter()
-            .partition(|&&i| LaneGroup::<f64>::compatible(&runs[first], &runs[i]));
+        let (same, rest): (Vec<usize>, Vec<usize>) =
+            pending.iter().partition(|&&i| compatible(&runs[first], &runs[i]));
         pending = rest;
         for chunk in same.chunks(LANES) {
             chunk.iter().for_each(|&i| in_kernel[i] = true);

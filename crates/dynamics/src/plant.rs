@@ -197,35 +197,12 @@ impl<T: Real> PlantCoefficients<T> {
     }
 }
 
-/// Solve `A x = b` for a symmetric positive definite 3x3 `A`.
-///
-/// A SCARA's inertia has the block structure `[[a, b, 0], [b, d, 0], [0, 0, c]]`
-/// (joint 3 is decoupled); that case is solved in closed form (2x2 by
-/// Cramer's rule plus one division, ~12 flops instead of a Cholesky
-/// factorisation). Any other matrix goes through Cholesky, and LU if that
-/// fails. A matrix that is not positive definite gives non-finite `x`,
-/// which the run loop reports as divergence.
-#[inline]
+/// Solve `A x = b` for a symmetric positive definite 3x3 `A` by Cholesky,
+/// LU if that fails (a singular `A` gives NaN). The run loop does not use
+/// it (its SCARA inertia is solved in closed form by
+/// [`PlantCoefficients`]); it is the general solve of the matrix form of
+/// eq 5, and the reference the folded form is tested against.
 pub fn solve_spd(a: &M3, b: &V3) -> V3 {
-    if a[(0, 2)] == 0.0 && a[(1, 2)] == 0.0 && a[(2, 0)] == 0.0 && a[(2, 1)] == 0.0 && a[(0, 1)] == a[(1, 0)]
-    {
-        let (a11, a12, a22, a33) = (a[(0, 0)], a[(0, 1)], a[(1, 1)], a[(2, 2)]);
-        let det = a11 * a22 - a12 * a12;
-        if a11 > 0.0 && det > 0.0 && a33 > 0.0 {
-            return V3::new(
-                (a22 * b[0] - a12 * b[1]) / det,
-                (a11 * b[1] - a12 * b[0]) / det,
-                b[2] / a33,
-            );
-        }
-        return V3::repeat(f64::NAN);
-    }
-    solve_general(a, b)
-}
-
-/// Cholesky, then LU: the solve for inertia matrices without the SCARA's
-/// block structure.
-pub fn solve_general(a: &M3, b: &V3) -> V3 {
     match a.cholesky() {
         Some(ch) => ch.solve(b),
         None => a.lu().solve(b).unwrap_or(V3::repeat(f64::NAN)),
@@ -276,7 +253,7 @@ mod tests {
                 let uf = V3::new(3.0 - 0.2 * x, 1.0, -2.0);
                 let td = V3::new(0.5, -0.25, 1.0);
                 let t = p.torque_terms(&q, &qd);
-                let want = solve_general(
+                let want = solve_spd(
                     &t.inertia,
                     &(p.actuator.torque_per_volt().component_mul(&uf) - t.bias - td),
                 );
@@ -287,31 +264,5 @@ mod tests {
                 );
             }
         }
-    }
-
-    #[test]
-    fn block_solve_agrees_with_cholesky() {
-        let p = Plant {
-            robot: Scara::default(),
-            actuator: Actuator::default(),
-        };
-        for k in 0..40 {
-            let q = V3::new(0.0, 0.17 * k as f64, 0.0);
-            let a = p.inertia(&q);
-            let b = V3::new(1.0 - 0.1 * k as f64, 0.5, -2.0);
-            let x = solve_spd(&a, &b);
-            let y = solve_general(&a, &b);
-            assert!((x - y).abs().max() <= 1e-13 * y.abs().max(), "{x} vs {y}");
-            assert!((a * x - b).abs().max() < 1e-12);
-        }
-        // Not positive definite: non-finite, so the run reports divergence.
-        let bad = M3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0);
-        assert!(solve_spd(&bad, &V3::new(1.0, 1.0, 1.0))
-            .iter()
-            .any(|v| !v.is_finite()));
-        // A full matrix takes the general path.
-        let full = M3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0);
-        let b = V3::new(1.0, -1.0, 2.0);
-        assert!((full * solve_spd(&full, &b) - b).abs().max() < 1e-14);
     }
 }

@@ -160,6 +160,7 @@ pub fn run_batch_seeded(
     let job = Job {
         base,
         controller,
+        controller_ok: controller.validate(),
         overrides,
         dt,
         check_stability,
@@ -180,6 +181,9 @@ pub const LOCKSTEP_BLOCK: usize = 16;
 struct Job<'a> {
     base: &'a Scenario,
     controller: &'a ControllerSpec,
+    /// `controller.validate()`, once for the batch (an invalid controller
+    /// fails every row).
+    controller_ok: Result<()>,
     overrides: &'a Overrides,
     dt: f64,
     check_stability: bool,
@@ -199,7 +203,7 @@ impl Job<'_> {
         let scenarios: Vec<Result<Scenario>> = range
             .clone()
             .map(|i| {
-                self.controller.validate()?;
+                self.controller_ok.clone()?;
                 self.overrides.scenario(self.base, i)
             })
             .collect();
@@ -222,14 +226,10 @@ impl Job<'_> {
         while let Some(first) = runs.first() {
             let key = first.1.clone();
             let mut signals = first.2.signals(first.3);
-            let (mut group, rest): (Vec<_>, Vec<_>) = runs.into_iter().partition(|r| r.1 == key);
+            let (group, rest): (Vec<_>, Vec<_>) = runs.into_iter().partition(|r| r.1 == key);
             runs = rest;
-            let mut group_runs: Vec<Run> = Vec::with_capacity(group.len());
-            let mut index = Vec::with_capacity(group.len());
-            for (i, _, run, _) in group.drain(..) {
-                index.push(i);
-                group_runs.push(run);
-            }
+            let (index, mut group_runs): (Vec<usize>, Vec<Run>) =
+                group.into_iter().map(|(i, _, run, _)| (i, run)).unzip();
             let done = run_lockstep(&mut group_runs, &mut signals, self.interrupt);
             for (i, run) in index.into_iter().zip(group_runs) {
                 rows[i - start] = Some(match &done {

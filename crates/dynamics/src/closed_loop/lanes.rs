@@ -9,7 +9,7 @@
 //! bit-identical to running each sample alone (tested in
 //! `sweep::tests::batch_rows_equal_single_runs_bit_for_bit`).
 
-use super::{Run, State, Status};
+use super::{Phases, Run, State, Status};
 use crate::controllers::{ControllerSpec, CtrlState, PidSmc};
 use crate::integrator::{rk4_step_nodes, RkState};
 use crate::plant::PlantCoefficients;
@@ -46,24 +46,20 @@ impl<T: Lane> RkState for LaneState<T> {
 }
 
 impl<T: Lane> LaneState<T> {
-    /// Lanes that `State::is_runaway` would flag, tested on all lanes at
-    /// once: an entry is bad if it is not finite, or beyond the runaway
-    /// limits for `q` and `qd` (infinite entries exceed `f64::MAX`).
+    /// Lanes that `State::is_runaway` would flag (the same rule,
+    /// `super::exceeds`, on every entry). Lanes beyond `T::WIDTH` are never
+    /// read.
     #[inline]
     fn runaway_lanes(&self) -> [bool; LANES] {
-        // Lanes beyond T::WIDTH are never read.
-        let bad = |a: &[T; 3], limit: f64| -> [bool; LANES] {
-            std::array::from_fn(|i| {
-                a.iter().any(|v| {
-                    let m = v.lane(i).abs();
-                    m.is_nan() || m > limit
-                })
-            })
-        };
-        let q = bad(&self.q, super::RUNAWAY_Q);
-        let qd = bad(&self.qd, super::RUNAWAY_QD);
-        let rest = [&self.u_f, &self.int_s, &self.iae, &self.isv].map(|a| bad(a, f64::MAX));
-        std::array::from_fn(|i| q[i] || qd[i] || rest.iter().any(|r| r[i]))
+        let over = |a: &[T; 3], limit: f64, i: usize| a.iter().any(|v| super::exceeds(v.lane(i), limit));
+        std::array::from_fn(|i| {
+            i < T::WIDTH
+                && (over(&self.q, super::RUNAWAY_Q, i)
+                    || over(&self.qd, super::RUNAWAY_QD, i)
+                    || [&self.u_f, &self.int_s, &self.iae, &self.isv]
+                        .iter()
+                        .any(|a| over(a, f64::MAX, i)))
+        })
     }
 
     fn gather(xs: &[&State]) -> Self {
@@ -112,36 +108,29 @@ pub(super) struct LaneGroup<T> {
     live: usize,
     done: [bool; LANES],
     law: PidSmc,
-    gamma: [T; 3],
     scale: T,
-    phases: Vec<(usize, PlantCoefficients<T>)>,
-    phase: usize,
-    plant: PlantCoefficients<T>,
-    next_phase_step: usize,
+    phases: Phases<PlantCoefficients<T>>,
     x: LaneState<T>,
     dt: f64,
     n_steps: usize,
 }
 
+/// Whether `run` goes through the kernel: PID-SMC (always behind the
+/// filter) with ideal measurement, not recorded, not yet finished.
+pub(super) fn qualifies(run: &Run<'_>) -> bool {
+    matches!(run.controller, ControllerSpec::PidSmc(_))
+        && run.sensor.is_none()
+        && run.rec.is_none()
+        && run.running()
+}
+
+/// Whether two qualifying runs of one lockstep group can share lanes:
+/// same law and events on the same steps.
+pub(super) fn compatible(a: &Run<'_>, b: &Run<'_>) -> bool {
+    a.controller == b.controller && a.phases.same_starts(&b.phases)
+}
+
 impl<T: Lane> LaneGroup<T> {
-    /// Whether `run` can be stepped in lanes.
-    pub(super) fn qualifies(run: &Run<'_>) -> bool {
-        matches!(run.controller, ControllerSpec::PidSmc(_))
-            && run.gamma.is_some()
-            && run.sensor.is_none()
-            && run.held.is_none()
-            && run.rec.is_none()
-            && run.running()
-    }
-
-    /// Whether two qualifying runs of one lockstep group can share lanes:
-    /// same law and events on the same steps.
-    pub(super) fn compatible(a: &Run<'_>, b: &Run<'_>) -> bool {
-        a.controller == b.controller
-            && a.phases.len() == b.phases.len()
-            && a.phases.iter().zip(&b.phases).all(|(p, q)| p.0 == q.0)
-    }
-
     /// A group of the runs `idx` (1 to `T::WIDTH` of them) of `runs`.
     pub(super) fn new(runs: &[Run<'_>], idx: &[usize]) -> Self {
         let live = idx.len().min(T::WIDTH);
@@ -150,13 +139,12 @@ impl<T: Lane> LaneGroup<T> {
         let first = &runs[lane_runs[0]];
         let law = match first.controller {
             ControllerSpec::PidSmc(c) => *c,
-            _ => unreachable!("LaneGroup::qualifies checked the law"),
+            _ => unreachable!("qualifies() checked the law"),
         };
-        let g = first.gamma.unwrap_or_default();
-        let phases: Vec<(usize, PlantCoefficients<T>)> = (0..first.phases.len())
+        let phases = (0..first.phases.list.len())
             .map(|k| {
-                let plants: Vec<_> = width.iter().map(|&r| runs[r].phases[k].1).collect();
-                (first.phases[k].0, PlantCoefficients::gather(&plants))
+                let plants: Vec<_> = width.iter().map(|&r| runs[r].phases.list[k].1).collect();
+                (first.phases.list[k].0, PlantCoefficients::gather(&plants))
             })
             .collect();
         Self {
@@ -164,12 +152,8 @@ impl<T: Lane> LaneGroup<T> {
             live,
             done: std::array::from_fn(|i| i >= live),
             law,
-            gamma: [T::splat(g[0]), T::splat(g[1]), T::splat(g[2])],
             scale: T::from_lanes(|i| runs[lane_runs[i]].scale),
-            plant: phases[0].1,
-            next_phase_step: phases.get(1).map_or(usize::MAX, |p| p.0),
-            phases,
-            phase: 0,
+            phases: Phases::new(phases),
             x: LaneState::gather(&width.iter().map(|&r| &runs[r].x).collect::<Vec<_>>()),
             dt: first.dt,
             n_steps: first.n_steps,
@@ -183,17 +167,13 @@ impl<T: Lane> LaneGroup<T> {
     /// The filtered, ideal branch of `Loop::rhs`, lane by lane.
     #[inline(always)]
     fn rhs(&self, x: &LaneState<T>, r: &RefSample, tau_d: V3) -> (LaneState<T>, ([T; 3], [T; 3])) {
-        kernel_rhs(&self.plant, &self.law, self.gamma, self.scale, x, r, tau_d)
+        kernel_rhs(&self.phases.current, &self.law, self.scale, x, r, tau_d)
     }
 
     /// Step `n` of every live lane; a lane that diverges or finishes is
     /// written back to its run.
     pub(super) fn step(&mut self, n: usize, nodes: &Nodes, runs: &mut [Run<'_>]) {
-        while n >= self.next_phase_step {
-            self.phase += 1;
-            self.plant = self.phases[self.phase].1;
-            self.next_phase_step = self.phases.get(self.phase + 1).map_or(usize::MAX, |p| p.0);
-        }
+        self.phases.advance(n);
         let (x_next, (e, u_app)) = rk4_step_nodes(
             |node, xs: &LaneState<T>| self.rhs(xs, &nodes.r[node], nodes.tau_d[node]),
             &self.x,
@@ -237,13 +217,13 @@ impl<T: Lane> LaneGroup<T> {
 fn kernel_rhs<T: Lane>(
     plant: &PlantCoefficients<T>,
     law: &PidSmc,
-    gamma: [T; 3],
     scale: T,
     x: &LaneState<T>,
     r: &RefSample,
     tau_d: V3,
 ) -> (LaneState<T>, ([T; 3], [T; 3])) {
     let s = T::splat;
+    let gamma = law.gamma.map(s);
     let tau_d = [s(tau_d[0]) * scale, s(tau_d[1]) * scale, s(tau_d[2]) * scale];
     let qdd = plant.acceleration_of(x.q, x.qd, x.u_f, tau_d);
     let e = zip3([s(r.q[0]), s(r.q[1]), s(r.q[2])], x.q, |a, b| a - b);
@@ -271,7 +251,6 @@ pub(super) fn kernel_derivative(
     r: &RefSample,
     tau_d: V3,
 ) -> State {
-    let g = law.gamma;
     let xs = LaneState::<f64>::gather(&[x]);
-    kernel_rhs(plant, law, g, scale, &xs, r, tau_d).0.lane(0)
+    kernel_rhs(plant, law, scale, &xs, r, tau_d).0.lane(0)
 }
