@@ -18,7 +18,7 @@ use std::time::Duration;
 
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion, SamplingMode, Throughput};
-use dynamics::closed_loop::Derivative;
+use dynamics::closed_loop::{Derivative, State};
 use dynamics::sweep::{run_batch, Overrides};
 use dynamics::{simulate, ControllerSpec, Scenario, SimOptions};
 
@@ -89,7 +89,7 @@ fn derivative(c: &mut Criterion) {
         let ctrl = law(name);
         // At 2.5 s: every disturbance term on, before the event.
         let d = Derivative::new(&sc, &ctrl, 2.5).expect("derivative");
-        let x = d.initial_state(&sc);
+        let x = State::initial(&sc, &ctrl);
         group.bench_function(name, |b| b.iter(|| d.eval(black_box(&x))));
     }
     group.finish();

@@ -141,6 +141,20 @@ impl RkState for State {
 }
 
 impl State {
+    /// The initial state of a run of `sc` under `controller`: the
+    /// scenario's `q, qd`, the law's own initial states, zero filter and
+    /// integrals.
+    pub fn initial(sc: &Scenario, controller: &ControllerSpec) -> Self {
+        Self {
+            q: V3::from(sc.initial.q),
+            qd: V3::from(sc.initial.qd),
+            u_f: V3::zeros(),
+            xc: controller.law().initial_state(&sc.nominal_plant()),
+            iae: V3::zeros(),
+            isv: V3::zeros(),
+        }
+    }
+
     /// All zeros.
     fn rest() -> Self {
         Self {
@@ -294,18 +308,6 @@ impl<'a> Derivative<'a> {
             r: sc.trajectory.sample(t),
             tau_d: unscaled.torque(t, |k| t >= on[k]),
         })
-    }
-
-    /// The initial state of a run of `sc` under this controller.
-    pub fn initial_state(&self, sc: &Scenario) -> State {
-        State {
-            q: V3::from(sc.initial.q),
-            qd: V3::from(sc.initial.qd),
-            u_f: V3::zeros(),
-            xc: self.controller.law().initial_state(&self.nominal),
-            iae: V3::zeros(),
-            isv: V3::zeros(),
-        }
     }
 
     /// `dx/dt` at `x`.
@@ -535,14 +537,7 @@ impl<'a> Run<'a> {
             .map(|(t, p)| Ok((on_grid("events.time", t, dt)?, p.coefficients())))
             .collect::<Result<_>>()?;
         let law = controller.law();
-        let x = State {
-            q: V3::from(sc.initial.q),
-            qd: V3::from(sc.initial.qd),
-            u_f: V3::zeros(),
-            xc: law.initial_state(&nominal),
-            iae: V3::zeros(),
-            isv: V3::zeros(),
-        };
+        let x = State::initial(sc, controller);
         let settle_step = (sc.settle_time / dt - 1e-6).ceil().max(0.0) as usize;
         let k = opts.record_every;
         let measured = sc.measurement.mode == Mode::Measured;
@@ -777,7 +772,7 @@ mod tests {
         for k in 0..50 {
             let t = 0.123 * k as f64;
             let d = Derivative::new(&sc, &c, t).unwrap();
-            let x0 = d.initial_state(&sc);
+            let x0 = State::initial(&sc, &c);
             let f = k as f64;
             let x = State {
                 q: x0.q + V3::new(0.1 * f.sin(), -0.05 * f, 0.3 * f.cos()),
