@@ -11,6 +11,7 @@ Python in an RK4 loop written in numpy, on the same plant.
 from __future__ import annotations
 
 import math
+import pickle
 from typing import Any
 
 import numpy as np
@@ -20,7 +21,7 @@ import pytest
 import pidsmc
 from pidsmc import robots, scenarios
 from pidsmc._core import ArmScenario
-from pidsmc.errors import ParameterError, StepSizeError
+from pidsmc.errors import ParameterError, ShapeError, StepSizeError
 
 ARMS = ("planar_2r", "puma560", "panda")
 
@@ -214,3 +215,59 @@ def test_open_loop_matches_pinocchio_aba_in_rk4(robot: str) -> None:
     assert moved > 1e-3  # the check is not vacuous: the robot moved
     assert np.abs(r.q - q_pin).max() < 1e-9
     assert np.abs(r.qd[-1] - x[n:]).max() < 1e-9
+
+
+def test_per_joint_gains_reach_their_joint_on_the_panda() -> None:
+    # eq 27 at t = 0 (the integral of S is 0): changing kp on joint j alone
+    # changes that joint's commanded voltage by dkp e_j(0) and no other
+    # joint's; e(0) != 0 on joints 1, 2, 4, 5 of the standard test.
+    sc = _arm("panda", t_final=0.002)
+    base = pidsmc.simulate(sc, pidsmc.PidSmc(), dt=5e-5, record_every=1)
+    same = pidsmc.simulate(sc, pidsmc.PidSmc(kp=np.full(7, 50.0)), dt=5e-5, record_every=1)
+    np.testing.assert_array_equal(same.q, base.q)  # 7 equal gains = Table 1's, bit for bit
+    e0 = base.e[0]
+    for j in (1, 4):
+        kp = np.full(7, 50.0)
+        kp[j] += 10.0
+        r = pidsmc.simulate(sc, pidsmc.PidSmc(kp=kp), dt=5e-5, record_every=1)
+        du = r.u_cmd[0] - base.u_cmd[0]
+        others = np.arange(7) != j
+        np.testing.assert_array_equal(du[others], 0.0)
+        assert math.isclose(du[j], 10.0 * e0[j], rel_tol=1e-12)
+        assert not np.array_equal(r.q[-1], base.q[-1])
+
+
+def test_a_seven_joint_controller_is_one_object() -> None:
+    kd1 = np.linspace(40.0, 60.0, 7)
+    c = pidsmc.PidSmc(kd1=kd1)
+    p = c.params()
+    np.testing.assert_array_equal(p["kd1"], kd1)
+    assert all(np.shape(p[k]) == (7,) for k in ("kp", "kd2", "k", "ki", "a1", "a2", "gamma"))
+    assert pickle.loads(pickle.dumps(c)) == c
+    assert pidsmc.PidSmc().with_params({"kd1": kd1}) == c
+    assert c.with_params({"kd1[6]": 1.0}).params()["kd1"][6] == 1.0
+    assert pidsmc.simulate(_arm("panda", t_final=0.01), c, dt=5e-5).status == "ok"
+
+
+def test_gains_for_the_wrong_robot_are_refused_naming_the_gain() -> None:
+    seven = pidsmc.PidSmc(kd1=np.linspace(40.0, 60.0, 7))
+    with pytest.raises(ShapeError, match=r"kd1: expected \(3,\)"):
+        pidsmc.simulate(scenarios.standard(), seven)  # the paper's SCARA
+    with pytest.raises(
+        ShapeError, match=r"kd1: expected 6 \(one per joint of this 6-joint robot\)"
+    ):
+        pidsmc.simulate(_arm("puma560", t_final=0.01), seven, dt=5e-5)
+    with pytest.raises(ShapeError, match=r"kp: expected 7 .* or 3 equal"):
+        pidsmc.PidSmc(kd1=np.ones(7), kp=[1.0, 2.0, 3.0])
+    with pytest.raises(ShapeError, match=r"kp: expected 1 to 32"):
+        pidsmc.PidSmc(kp=np.ones(33))
+
+
+def test_iosmc_takes_one_adaptation_gain_per_parameter_of_the_tree() -> None:
+    sc = _arm("panda", t_final=0.01)
+    gains = np.linspace(0.5, 1.5, 12 * 7)
+    c = pidsmc.Iosmc(adaptation_gain=gains)
+    np.testing.assert_array_equal(c.params()["adaptation_gain"], gains)
+    assert pidsmc.simulate(sc, c, dt=2e-5).status == "ok"
+    with pytest.raises(ShapeError, match="adaptation_gain"):
+        pidsmc.simulate(sc, pidsmc.Iosmc(adaptation_gain=np.linspace(0.5, 1.5, 9)), dt=2e-5)

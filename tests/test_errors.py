@@ -349,8 +349,14 @@ BAD_SHAPES: list[tuple[Callable[[], Any], str]] = [
     (lambda: SC.with_params({"disturbance.amplitude": [1.0, 2.0, 3.0]}), "disturbance.amplitude"),
     (lambda: SC.with_params({"disturbance.amplitude[3, 0]": 1.0}), "disturbance.amplitude[3, 0]"),
     (lambda: SC.with_params({"t_final": [1.0, 2.0]}), "t_final"),
-    (lambda: pidsmc.PidSmc(kp=[1.0, 2.0]), "kp"),
-    (lambda: pidsmc.Iosmc(adaptation_gain=[0.1, 0.1, 0.1]), "adaptation_gain"),
+    # two gains make a 2-joint controller: refused where it meets the SCARA
+    (lambda: pidsmc.simulate(SHORT, pidsmc.PidSmc(kp=[1.0, 2.0])), "kp"),
+    (
+        lambda: pidsmc.simulate(SHORT, pidsmc.Iosmc(adaptation_gain=[0.1, 0.1, 0.1])),
+        "adaptation_gain",
+    ),
+    (lambda: pidsmc.PidSmc(kp=np.ones((2, 3))), "kp"),
+    (lambda: pidsmc.PidSmc(kp=np.ones(33)), "kp"),
     (lambda: R.mass_matrix([1.0, 2.0]), "q"),
     (lambda: R.mass_matrix(np.zeros((4, 2))), "q"),
     (lambda: R.mass_matrix(np.zeros((2, 3, 3))), "q"),

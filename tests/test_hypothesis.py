@@ -250,10 +250,35 @@ def _as_float_array(value: Any) -> np.ndarray:
     return np.asarray(value, dtype=float)
 
 
+class Refused(Exception):
+    """The model says this write must raise."""
+
+
+def _resize_gains(numeric: dict[str, np.ndarray], base: str, m: int) -> None:
+    """A controller given ``m`` values for a whole gain becomes an ``m``-joint
+    controller (``ControllerSpec::resize_gains``): IOSMC's adaptation gains
+    alone are resized; otherwise every per-joint gain gets ``m`` entries, the
+    uniform ones broadcast, a non-uniform one of another length refused."""
+    cap = 12 * 32 if base == "adaptation_gain" else 32
+    if not 1 <= m <= cap:
+        raise Refused(base)
+    if base == "adaptation_gain":
+        numeric[base] = np.zeros(m)
+        return
+    for k, v in numeric.items():
+        if k == "adaptation_gain" or v.size == m:
+            continue
+        if k != base and np.any(v != v.reshape(-1)[0]):
+            raise Refused(k)
+        numeric[k] = np.full(m, v.reshape(-1)[0])
+
+
 def expected_after(
-    start: dict[str, Any], writes: list[Entry]
+    start: dict[str, Any], writes: list[Entry], *, resize: bool = False
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The parameters a successful ``with_params`` must produce."""
+    """The parameters a successful ``with_params`` must produce; ``resize``
+    for a controller, whose gains take the length of a vector written whole
+    (raises ``Refused`` where that must fail)."""
     numeric = {
         k: np.array(v, dtype=float, copy=True)
         for k, v in start.items()
@@ -265,6 +290,8 @@ def expected_after(
             opts[base] = value
             continue
         arr = _as_float_array(value)
+        if resize and flat is None and arr.ndim == 1 and arr.size not in (1, numeric[base].size):
+            _resize_gains(numeric, base, arr.size)
         target = numeric[base]
         if flat is None:
             numeric[base] = np.array(
@@ -276,8 +303,10 @@ def expected_after(
     return numeric, opts
 
 
-def check_params(got: dict[str, Any], start: dict[str, Any], writes: list[Entry]) -> None:
-    numeric, opts = expected_after(start, writes)
+def check_params(
+    got: dict[str, Any], start: dict[str, Any], writes: list[Entry], *, resize: bool = False
+) -> None:
+    numeric, opts = expected_after(start, writes, resize=resize)
     assert set(got) == set(start)
     for k, want in numeric.items():
         g = np.asarray(got[k], dtype=float)
@@ -368,17 +397,18 @@ def test_controller_construction(case: tuple[str, dict[str, Any], list[Entry]]) 
         return
     # None means "default" for a keyword
     start_writes: list[Entry] = [(k, k, None, v) for k, v in kwargs.items() if v is not None]
-    check_params(c.params(), CTRL_DEFAULTS[name], start_writes)
+    check_params(c.params(), CTRL_DEFAULTS[name], start_writes, resize=True)
     mapping, effective = _as_mapping(writes)
     before = c.params()
     try:
         d = c.with_params(mapping)
     except pidsmc.PidsmcError as err:
-        check_error(err, list(mapping))
+        # a resize may name a per-joint gain the constructor was given
+        check_error(err, list(mapping) + list(kwargs))
         assert c == cls(**kwargs)  # unchanged
         return
     assert type(d) is cls
-    check_params(d.params(), before, effective)
+    check_params(d.params(), before, effective, resize=True)
 
 
 # --------------------------------------------------------------------------

@@ -226,6 +226,8 @@ pub enum Expected {
         /// Number of gains given.
         given: usize,
     },
+    /// One value per joint, 1 to this many.
+    UpTo(usize),
 }
 
 impl Expected {
@@ -244,6 +246,7 @@ impl Expected {
             Expected::Columns(n) | Expected::Samples(n) | Expected::EventIndex(n) => vec![Some(*n)],
             Expected::SampleValues { samples, per } => vec![Some(samples * per)],
             Expected::PerJoint { joints, .. } => vec![Some(*joints)],
+            Expected::UpTo(_) => vec![None],
         }
     }
 
@@ -307,8 +310,9 @@ impl fmt::Display for Expected {
             }
             Expected::PerJoint { joints, given } => write!(
                 f,
-                "{joints} gains for this {joints}-joint robot, or {given} equal ones (broadcast)"
+                "{joints} (one per joint of this {joints}-joint robot) or {given} equal (broadcast)"
             ),
+            Expected::UpTo(n) => write!(f, "1 to {n} (one per joint)"),
         }
     }
 }

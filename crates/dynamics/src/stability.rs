@@ -255,7 +255,7 @@ mod tests {
         let sc = Scenario::paper();
         for gamma in [20.0, 200.0] {
             let c = ControllerSpec::PidSmc(PidSmc {
-                gamma: [gamma; 3],
+                gamma: [gamma; 3].into(),
                 ..PidSmc::default()
             });
             let b = step_bound(&sc, &c);

@@ -197,7 +197,7 @@ pub fn run_batch_seeded(
     let job = Job {
         base,
         controller,
-        controller_ok: controller.validate(),
+        controller_ok: controller.validate_scara(),
         overrides,
         dt,
         check_stability,
@@ -227,7 +227,7 @@ fn block_size(n: usize, threads: usize) -> usize {
 struct Job<'a> {
     base: &'a Scenario,
     controller: &'a ControllerSpec,
-    /// `controller.validate()`, once for the batch (an invalid controller
+    /// `controller.validate_scara()`, once for the batch (an invalid controller
     /// fails every row).
     controller_ok: Result<()>,
     overrides: &'a Overrides,

@@ -224,6 +224,40 @@ fn gains_are_per_joint_or_broadcast() {
     assert_eq!(arm.states(7), 7);
 }
 
+/// A controller given seven gains for one name is a 7-joint controller:
+/// its uniform gains are broadcast to seven, the law holds exactly the
+/// given ones, the SCARA refuses it naming that gain, and a non-uniform
+/// gain of another length cannot be stretched.
+#[test]
+fn seven_gains_make_a_seven_joint_controller() {
+    let kd1: Vec<f64> = (0..7).map(|i| 40.0 + i as f64).collect();
+    let mut c = ControllerSpec::by_name("pid_smc").unwrap();
+    c.resize_gains("kd1", 7).unwrap();
+    c.set("kd1", &kd1).unwrap();
+    assert_eq!(c.get("kp").unwrap(), vec![50.0; 7]);
+    match dynamics::arm::ArmLaw::from_spec(&c, 7).unwrap() {
+        dynamics::arm::ArmLaw::PidSmc { gains, .. } => {
+            assert_eq!(gains[1], kd1);
+            assert_eq!(gains[0], vec![50.0; 7]);
+        }
+        other => panic!("{other:?}"),
+    }
+    let err = simulate(&Scenario::paper(), &c, &SimOptions::new(1e-4)).unwrap_err();
+    assert!(err.to_string().starts_with("kd1: expected (3,)"), "{err}");
+    let mut mixed = ControllerSpec::by_name("pid_smc").unwrap();
+    mixed.set("kp", &[1.0, 2.0, 3.0]).unwrap();
+    let err = mixed.resize_gains("kd1", 7).unwrap_err();
+    assert!(err.to_string().starts_with("kp: expected 7"), "{err}");
+    let err = ControllerSpec::by_name("smc")
+        .unwrap()
+        .resize_gains("k", 33)
+        .unwrap_err();
+    assert!(err.to_string().contains("1 to 32"), "{err}");
+    // The JSON of a 3-joint controller is what it was with [f64; 3] gains.
+    let json = serde_json::to_string(&ControllerSpec::by_name("ctc").unwrap()).unwrap();
+    assert!(json.contains("\"kp\":[100.0,100.0,100.0]"), "{json}");
+}
+
 /// A perturbation that no rigid body has is refused naming the path.
 #[test]
 fn a_non_physical_inertia_is_refused_naming_the_path() {

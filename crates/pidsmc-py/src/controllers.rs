@@ -1,6 +1,7 @@
 //! Controller classes: `PidSmc`, `Ctc`, `Smc`, `Iosmc`. Each wraps the
 //! core's `ControllerSpec`; gains are keyword arguments (a scalar is
-//! broadcast to every joint) and dotted paths for `with_params`.
+//! broadcast to every joint, a vector of `n` makes an `n`-joint
+//! controller) and dotted paths for `with_params`.
 
 use dynamics::controllers::{Ctc, Iosmc, PidSmc, Smc};
 use dynamics::params::Params;
@@ -18,11 +19,32 @@ fn build(
 ) -> PyResult<ControllerSpec> {
     for (name, value) in kwargs {
         if let Some(v) = value {
-            apply_one(py, &mut spec, name, v)?;
+            apply_gain(py, &mut spec, name, v)?;
         }
     }
     spec.validate().py_err(py)?;
     Ok(spec)
+}
+
+/// Write one gain, first giving the controller as many joints as a
+/// vector value has entries (`PidSmc(kd1=[...7 values])` is a 7-joint
+/// controller; its other, uniform gains are broadcast to 7).
+fn apply_gain(
+    py: Python<'_>,
+    spec: &mut ControllerSpec,
+    path: &str,
+    value: &Bound<'_, PyAny>,
+) -> PyResult<()> {
+    let is_option = spec.options().iter().any(|(p, _, _)| p == path);
+    if !is_option && !path.contains('[') {
+        // An unknown path is named before the value is looked at.
+        let now = spec.resolve(path).py_err(py)?.shape.len();
+        let (data, shape) = crate::convert::to_f64_array(value, path)?;
+        if shape.len() == 1 && data.len() > 1 && data.len() != now {
+            spec.resize_gains(path, data.len()).py_err(py)?;
+        }
+    }
+    apply_one(py, spec, path, value)
 }
 
 /// A controller from a name or a controller object.
@@ -101,7 +123,14 @@ macro_rules! common_methods {
             /// A copy with some gains changed: `c.with_params({"k": 40, "gamma[0]": 30})`.
             fn with_params(&self, py: Python<'_>, params: &Bound<'_, PyDict>) -> PyResult<Self> {
                 let mut spec = self.inner.clone();
-                apply_mapping(py, &mut spec, params)?;
+                for (key, value) in params.iter() {
+                    match key.extract::<String>() {
+                        Ok(path) => apply_gain(py, &mut spec, &path, &value)?,
+                        // apply_mapping names the bad key.
+                        Err(_) => apply_mapping(py, &mut spec, params)?,
+                    }
+                }
+                spec.validate().py_err(py)?;
                 Ok(Self { inner: spec })
             }
 

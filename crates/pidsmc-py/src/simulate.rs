@@ -433,7 +433,7 @@ pub fn max_stable_dt(
         .map_err(|_| scenario_type_error(scenario))?;
     let scenario: &PyScenario = scenario.get();
     scenario.inner.validate().py_err(py)?;
-    spec.validate().py_err(py)?;
+    spec.validate_scara().py_err(py)?;
     Ok(stability::step_bound(&scenario.inner, &spec).max_dt)
 }
 

@@ -13,7 +13,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::controllers::ControllerSpec;
+use crate::controllers::{ControllerSpec, JointValues, MAX_JOINTS};
 use crate::error::{Error, Expected, Got, Result};
 use crate::multibody::{Model, Workspace};
 use crate::robot::sgn;
@@ -71,7 +71,8 @@ pub enum ArmLaw {
     OpenLoop,
 }
 
-fn per_joint(path: &str, v: &[f64], n: usize) -> Result<Vec<f64>> {
+fn per_joint<const CAP: usize>(path: &str, v: &JointValues<CAP>, n: usize) -> Result<Vec<f64>> {
+    let v = v.as_slice();
     if v.len() == n {
         Ok(v.to_vec())
     } else if v.iter().all(|&x| x == v[0]) {
@@ -141,7 +142,7 @@ impl ArmLaw {
     /// The law of `spec` on `n` joints.
     pub fn from_spec(spec: &ControllerSpec, n: usize) -> Result<Self> {
         let pj = per_joint;
-        let filter = |lpf: bool, gamma: &[f64]| -> Result<Option<Vec<f64>>> {
+        let filter = |lpf: bool, gamma: &JointValues<MAX_JOINTS>| -> Result<Option<Vec<f64>>> {
             Ok(if lpf { Some(pj("gamma", gamma, n)?) } else { None })
         };
         Ok(match spec {
@@ -169,7 +170,7 @@ impl ArmLaw {
             },
             ControllerSpec::Iosmc(c) => ArmLaw::Iosmc {
                 gains: [pj("k", &c.k, n)?, pj("phi", &c.phi, n)?, pj("c", &c.c, n)?],
-                adaptation: pj("adaptation_gain", &c.adaptation_gain, 12 * n)?,
+                adaptation: per_joint("adaptation_gain", &c.adaptation_gain, 12 * n)?,
                 gamma: filter(c.filter.lpf, &c.filter.gamma)?,
             },
             ControllerSpec::OpenLoop(_) => ArmLaw::OpenLoop,

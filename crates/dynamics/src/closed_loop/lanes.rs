@@ -500,7 +500,7 @@ pub(super) fn kernel_derivative(
         WithModel { law, model: *model }
     }
     Some(match controller {
-        ControllerSpec::PidSmc(c) => eval(c, plant, Some(c.gamma.into()), scale, x, r, tau_d),
+        ControllerSpec::PidSmc(c) => eval(c, plant, Some(c.gamma.three().into()), scale, x, r, tau_d),
         ControllerSpec::Ctc(c) => eval(&with(*c, model), plant, c.filter.filter(), scale, x, r, tau_d),
         ControllerSpec::Smc(c) => eval(&with(*c, model), plant, c.filter.filter(), scale, x, r, tau_d),
         ControllerSpec::Iosmc(c) => eval(&with(*c, model), plant, c.filter.filter(), scale, x, r, tau_d),

@@ -57,7 +57,7 @@ use crate::scenario::Scenario;
 /// boundary at their time, so no RK4 step straddles a discontinuity.
 pub fn simulate(sc: &Scenario, controller: &ControllerSpec, opts: &SimOptions) -> Result<SimOutput> {
     sc.validate()?;
-    controller.validate()?;
+    controller.validate_scara()?;
     let n_steps = checked_steps(sc, controller, opts)?;
     let mut run = Run::new(sc, controller, opts, n_steps)?;
     let mut signals = run.signals(sc);

@@ -179,7 +179,7 @@ impl<'a> Derivative<'a> {
     /// phase, reference and active disturbance terms of that time.
     pub fn new(sc: &Scenario, controller: &'a ControllerSpec, t: f64) -> Result<Self> {
         sc.validate()?;
-        controller.validate()?;
+        controller.validate_scara()?;
         crate::error::Range::Finite.check_all("t", &[t])?;
         let plant = sc.plant_at(t);
         let on = &sc.disturbance.t_on;

@@ -3,6 +3,7 @@
 //! and IOSMC (Table 1); their law is in [`super::model`] and the laws'
 //! files.
 
+use super::gains::Gains;
 use super::{LinearGains, OptionalFilter};
 use crate::error::{Error, Range, Result};
 use crate::params::Shape;
@@ -24,8 +25,8 @@ pub(crate) fn parse_bool(path: &str, value: &str) -> Result<bool> {
 
 /// `diag(v)` as a matrix.
 #[inline]
-pub(crate) fn diag(v: &[f64; 3]) -> M3 {
-    M3::from_diagonal(&V3::from(*v))
+pub(crate) fn diag(v: &Gains) -> M3 {
+    M3::from_diagonal(&V3::from(v.three()))
 }
 
 /// `(N Kt)^-1 (v + N^2 Dm)` as a diagonal matrix: the linear part of `F_H0`.
@@ -36,45 +37,38 @@ pub(crate) fn viscous_volts(p: &Plant) -> M3 {
 
 /// Linear part of the SMC-type law: `kv = M_H0 c + (1 + k/phi) - F_H0'`,
 /// `kp = c (1 + k/phi)`.
-pub(super) fn smc_linear_gains(
-    nominal: &Plant,
-    q: &V3,
-    k: &[f64; 3],
-    phi: &[f64; 3],
-    c: &[f64; 3],
-) -> LinearGains {
+pub(super) fn smc_linear_gains(nominal: &Plant, q: &V3, k: &Gains, phi: &Gains, c: &Gains) -> LinearGains {
     let slope = V3::from_fn(|i, _| 1.0 + k[i] / phi[i]);
     let kv = nominal.mass_matrix_h(q) * diag(c) + M3::from_diagonal(&slope) - viscous_volts(nominal);
     LinearGains {
-        kp: M3::from_diagonal(&slope.component_mul(&V3::from(*c))),
+        kp: M3::from_diagonal(&slope.component_mul(&V3::from(c.three()))),
         kv,
         ka: M3::zeros(),
     }
 }
 
 pub(super) fn visit_smc(
-    k: &mut [f64; 3],
-    phi: &mut [f64; 3],
-    c: &mut [f64; 3],
+    k: &mut Gains,
+    phi: &mut Gains,
+    c: &mut Gains,
     filter: &mut OptionalFilter,
     f: &mut dyn FnMut(&str, Shape, &mut [f64]),
 ) {
-    f("k", Shape::Vector(3), k);
-    f("phi", Shape::Vector(3), phi);
-    f("c", Shape::Vector(3), c);
-    f("gamma", Shape::Vector(3), &mut filter.gamma);
+    f("k", Shape::Vector(k.len()), k.as_mut_slice());
+    f("phi", Shape::Vector(phi.len()), phi.as_mut_slice());
+    f("c", Shape::Vector(c.len()), c.as_mut_slice());
+    f(
+        "gamma",
+        Shape::Vector(filter.gamma.len()),
+        filter.gamma.as_mut_slice(),
+    );
 }
 
-pub(super) fn validate_smc(
-    k: &[f64; 3],
-    phi: &[f64; 3],
-    c: &[f64; 3],
-    filter: &OptionalFilter,
-) -> Result<()> {
-    Range::NonNegative.check_all("k", k)?;
-    Range::Positive.check_all("phi", phi)?;
-    Range::Positive.check_all("c", c)?;
-    Range::Positive.check_all("gamma", &filter.gamma)
+pub(super) fn validate_smc(k: &Gains, phi: &Gains, c: &Gains, filter: &OptionalFilter) -> Result<()> {
+    Range::NonNegative.check_all("k", k.as_slice())?;
+    Range::Positive.check_all("phi", phi.as_slice())?;
+    Range::Positive.check_all("c", c.as_slice())?;
+    Range::Positive.check_all("gamma", filter.gamma.as_slice())
 }
 
 pub(super) fn lpf_option(filter: &mut OptionalFilter, path: &str, value: &str) -> Result<bool> {

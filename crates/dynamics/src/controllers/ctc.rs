@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::common::{diag, parse_bool, viscous_volts};
+use super::gains::Gains;
 use super::model::NominalModel;
 use super::{CtrlState, Ctx, Law, LinearGains, OptionalFilter};
 use crate::error::{Range, Result};
@@ -20,9 +21,9 @@ use crate::{M3, V3};
 #[serde(deny_unknown_fields)]
 pub struct Ctc {
     /// Position gain `kp`, 1/s^2 (Table 1: 100).
-    pub kp: [f64; 3],
+    pub kp: Gains,
     /// Velocity gain `kv`, 1/s (Table 1: 20).
-    pub kv: [f64; 3],
+    pub kv: Gains,
     /// Add the nominal friction `F_H0(qd)` (default off, as printed).
     pub friction_compensation: bool,
     /// Optional low-pass filter in front.
@@ -33,8 +34,8 @@ pub struct Ctc {
 impl Default for Ctc {
     fn default() -> Self {
         Self {
-            kp: [100.0; 3],
-            kv: [20.0; 3],
+            kp: Gains::from([100.0; 3]),
+            kv: Gains::from([20.0; 3]),
             friction_compensation: false,
             filter: OptionalFilter::default(),
         }
@@ -112,9 +113,13 @@ impl Law for Ctc {
 
 impl Params for Ctc {
     fn visit_mut(&mut self, f: &mut dyn FnMut(&str, Shape, &mut [f64])) {
-        f("kp", Shape::Vector(3), &mut self.kp);
-        f("kv", Shape::Vector(3), &mut self.kv);
-        f("gamma", Shape::Vector(3), &mut self.filter.gamma);
+        f("kp", Shape::Vector(self.kp.len()), self.kp.as_mut_slice());
+        f("kv", Shape::Vector(self.kv.len()), self.kv.as_mut_slice());
+        f(
+            "gamma",
+            Shape::Vector(self.filter.gamma.len()),
+            self.filter.gamma.as_mut_slice(),
+        );
     }
     fn options(&self) -> Vec<(String, String, &'static [&'static str])> {
         vec![
@@ -136,8 +141,8 @@ impl Params for Ctc {
     }
     /// `kp, kv > 0` (a Hurwitz error polynomial), `gamma > 0`.
     fn validate(&self) -> Result<()> {
-        Range::Positive.check_all("kp", &self.kp)?;
-        Range::Positive.check_all("kv", &self.kv)?;
-        Range::Positive.check_all("gamma", &self.filter.gamma)
+        Range::Positive.check_all("kp", self.kp.as_slice())?;
+        Range::Positive.check_all("kv", self.kv.as_slice())?;
+        Range::Positive.check_all("gamma", self.filter.gamma.as_slice())
     }
 }

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::common::{lpf_option, smc_linear_gains, validate_smc, visit_smc};
+use super::gains::{AdaptationGains, Gains};
 use super::model::{sliding_of, switching_of, NominalModel};
 use super::{CtrlState, Ctx, Law, LinearGains, OptionalFilter};
 use crate::error::{Range, Result};
@@ -24,13 +25,13 @@ use crate::V3;
 #[serde(deny_unknown_fields)]
 pub struct Iosmc {
     /// Switching gain (Table 1 `k1` = 25), V.
-    pub k: [f64; 3],
+    pub k: Gains,
     /// Boundary-layer width `phi` (Table 1: 0.05).
-    pub phi: [f64; 3],
+    pub phi: Gains,
     /// Surface slope `c` (Table 1: 10).
-    pub c: [f64; 3],
+    pub c: Gains,
     /// Diagonal of `Gamma`, per parameter of `a`.
-    pub adaptation_gain: [f64; 9],
+    pub adaptation_gain: AdaptationGains,
     /// Optional low-pass filter in front.
     #[serde(flatten)]
     pub filter: OptionalFilter,
@@ -39,10 +40,10 @@ pub struct Iosmc {
 impl Default for Iosmc {
     fn default() -> Self {
         Self {
-            k: [25.0; 3],
-            phi: [0.05; 3],
-            c: [10.0; 3],
-            adaptation_gain: DEFAULT_ADAPTATION_GAIN,
+            k: Gains::from([25.0; 3]),
+            phi: Gains::from([0.05; 3]),
+            c: Gains::from([10.0; 3]),
+            adaptation_gain: AdaptationGains::from(DEFAULT_ADAPTATION_GAIN),
             filter: OptionalFilter::default(),
         }
     }
@@ -148,7 +149,11 @@ impl Law for Iosmc {
 impl Params for Iosmc {
     fn visit_mut(&mut self, f: &mut dyn FnMut(&str, Shape, &mut [f64])) {
         visit_smc(&mut self.k, &mut self.phi, &mut self.c, &mut self.filter, f);
-        f("adaptation_gain", Shape::Vector(9), &mut self.adaptation_gain);
+        f(
+            "adaptation_gain",
+            Shape::Vector(self.adaptation_gain.len()),
+            self.adaptation_gain.as_mut_slice(),
+        );
     }
     fn options(&self) -> Vec<(String, String, &'static [&'static str])> {
         vec![("lpf".into(), self.filter.lpf.to_string(), &["true", "false"])]
@@ -159,6 +164,6 @@ impl Params for Iosmc {
     /// As SMC, plus `adaptation_gain >= 0` (a positive semi-definite Gamma).
     fn validate(&self) -> Result<()> {
         validate_smc(&self.k, &self.phi, &self.c, &self.filter)?;
-        Range::NonNegative.check_all("adaptation_gain", &self.adaptation_gain)
+        Range::NonNegative.check_all("adaptation_gain", self.adaptation_gain.as_slice())
     }
 }

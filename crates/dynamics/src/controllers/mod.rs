@@ -8,12 +8,14 @@
 
 mod common;
 mod ctc;
+pub mod gains;
 mod iosmc;
 pub mod model;
 mod pid_smc;
 mod smc;
 
 pub use ctc::Ctc;
+pub use gains::{AdaptationGains, Gains, JointValues, MAX_JOINTS};
 pub use iosmc::Iosmc;
 pub use pid_smc::PidSmc;
 pub use smc::Smc;
@@ -21,7 +23,7 @@ pub use smc::Smc;
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Expected, Got, Result};
 use crate::params::{Params, Shape};
 use crate::plant::Plant;
 use crate::trajectory::RefSample;
@@ -95,6 +97,10 @@ pub use crate::real::sat;
 /// Which controller, with its gains. Serialises as `{"kind": "pid_smc", ...}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
+// Inline gains (up to MAX_JOINTS) keep each law `Copy`, so the lane kernel
+// copies it into a group by value; a spec is made once per batch, so its
+// size costs nothing per step.
+#[allow(clippy::large_enum_variant)]
 pub enum ControllerSpec {
     /// The proposed model-free PID-SMC (eqs 25-28).
     PidSmc(PidSmc),
@@ -138,6 +144,117 @@ impl ControllerSpec {
             Self::Iosmc(_) => "iosmc",
             Self::OpenLoop(_) => "open_loop",
         }
+    }
+
+    /// [`Params::validate`] and the SCARA's gain counts: three per gain
+    /// name (one per joint) and IOSMC's nine adaptation gains (its nine
+    /// estimated parameters, docs/model.md section 6.5). A controller made
+    /// for another robot (`PidSmc(kd1=[...7 values])`) is refused naming
+    /// the gain; any robot's general path broadcasts uniform gains instead
+    /// ([`crate::arm::ArmLaw::from_spec`]).
+    pub fn validate_scara(&self) -> Result<()> {
+        self.validate()?;
+        let want = |path: &str| if path == "adaptation_gain" { MAX_STATES } else { 3 };
+        let wrong: Vec<_> = self
+            .param_list()
+            .into_iter()
+            .filter(|(path, shape, _)| shape.len() != want(path))
+            .collect();
+        // Name a gain the user gave per joint before one broadcast from a
+        // default.
+        let uniform = |v: &[f64]| v.iter().all(|&x| x == v[0]);
+        let first = wrong.iter().position(|(_, _, v)| !uniform(v)).unwrap_or(0);
+        match wrong.into_iter().nth(first) {
+            Some((path, _, values)) => Err(Error::Shape {
+                expected: Expected::Dims(vec![want(&path)]),
+                path,
+                got: Got::Numbers(values),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Every per-joint gain, by name (IOSMC's adaptation gains, one per
+    /// estimated parameter, are not per joint).
+    fn joint_gains_mut(&mut self) -> Vec<(&'static str, &mut Gains)> {
+        match self {
+            Self::PidSmc(c) => vec![
+                ("kp", &mut c.kp),
+                ("kd1", &mut c.kd1),
+                ("kd2", &mut c.kd2),
+                ("k", &mut c.k),
+                ("ki", &mut c.ki),
+                ("a1", &mut c.a1),
+                ("a2", &mut c.a2),
+                ("gamma", &mut c.gamma),
+            ],
+            Self::Ctc(c) => vec![
+                ("kp", &mut c.kp),
+                ("kv", &mut c.kv),
+                ("gamma", &mut c.filter.gamma),
+            ],
+            Self::Smc(c) => vec![
+                ("k", &mut c.k),
+                ("phi", &mut c.phi),
+                ("c", &mut c.c),
+                ("gamma", &mut c.filter.gamma),
+            ],
+            Self::Iosmc(c) => vec![
+                ("k", &mut c.k),
+                ("phi", &mut c.phi),
+                ("c", &mut c.c),
+                ("gamma", &mut c.filter.gamma),
+            ],
+            Self::OpenLoop(_) => Vec::new(),
+        }
+    }
+
+    /// Make room for `len` values of the gain `path`, so gains for a robot
+    /// of `len` joints can then be written (`PidSmc(kd1=[...7 values])`):
+    /// every per-joint gain gets `len` entries, the others keeping their
+    /// value where they are uniform (Table 1's are) and refused, naming
+    /// them, where they are not; IOSMC's `adaptation_gain` is resized
+    /// alone (`12 n` on an `n`-joint tree). `path` itself is overwritten
+    /// next, so its old entries do not matter. Unknown paths are left to
+    /// the write that follows, which names them.
+    pub fn resize_gains(&mut self, path: &str, len: usize) -> Result<()> {
+        let path = path.trim();
+        let max = if path == "adaptation_gain" {
+            12 * MAX_JOINTS
+        } else {
+            MAX_JOINTS
+        };
+        if len == 0 || len > max {
+            return Err(Error::Shape {
+                path: path.into(),
+                expected: Expected::UpTo(max),
+                got: Got::Values(len),
+            });
+        }
+        if let Self::Iosmc(c) = self {
+            if path == "adaptation_gain" {
+                c.adaptation_gain = AdaptationGains::new(path, &vec![c.adaptation_gain[0]; len])?;
+                return Ok(());
+            }
+        }
+        let mut gains = self.joint_gains_mut();
+        let Some(at) = gains.iter().position(|(name, _)| *name == path) else {
+            return Ok(());
+        };
+        let first = gains[at].1[0];
+        *gains[at].1 = Gains::new(path, &vec![first; len])?;
+        for (name, g) in gains {
+            let had = *g;
+            *g = had.broadcast(len).ok_or_else(|| Error::Shape {
+                path: name.into(),
+                expected: Expected::PerJoint {
+                    joints: len,
+                    given: had.len(),
+                },
+                got: Got::Numbers(had.as_slice().to_vec()),
+            })?;
+        }
+        Ok(())
     }
 
     /// The law as a trait object (for set-up code; the run loop matches).
@@ -238,20 +355,20 @@ pub struct OptionalFilter {
     /// Put the filter of eq 13 in front of the law.
     pub lpf: bool,
     /// Its bandwidth, rad/s (used only when `lpf`).
-    pub gamma: [f64; 3],
+    pub gamma: Gains,
 }
 
 impl Default for OptionalFilter {
     fn default() -> Self {
         Self {
             lpf: false,
-            gamma: [20.0; 3],
+            gamma: Gains::from([20.0; 3]),
         }
     }
 }
 
 impl OptionalFilter {
     pub(crate) fn filter(&self) -> Option<V3> {
-        self.lpf.then(|| V3::from(self.gamma))
+        self.lpf.then(|| V3::from(self.gamma.three()))
     }
 }

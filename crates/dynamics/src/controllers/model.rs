@@ -5,6 +5,7 @@
 //! and for samples in SIMD lanes, with the same operations in the same
 //! order (bit-identical results).
 
+use super::gains::Gains;
 use crate::plant::Plant;
 use crate::real::{build, Lane, Real};
 use crate::robot::{coriolis_entries, ScaraCoefficients};
@@ -188,8 +189,8 @@ pub struct SlidingOf<T> {
 
 /// [`SlidingOf`] from `e`, `de` and the reference's `qd_d`, `qdd_d`.
 #[inline(always)]
-pub fn sliding_of<T: Real>(c: &[f64; 3], e: [T; 3], de: [T; 3], r_qd: [T; 3], r_qdd: [T; 3]) -> SlidingOf<T> {
-    let c = c.map(T::splat);
+pub fn sliding_of<T: Real>(c: &Gains, e: [T; 3], de: [T; 3], r_qd: [T; 3], r_qdd: [T; 3]) -> SlidingOf<T> {
+    let c = c.three().map(T::splat);
     SlidingOf {
         s: build(|i| c[i] * e[i] + de[i]),
         qd_r: build(|i| r_qd[i] + c[i] * e[i]),
@@ -200,7 +201,7 @@ pub fn sliding_of<T: Real>(c: &[f64; 3], e: [T; 3], de: [T; 3], r_qd: [T; 3], r_
 /// The boundary-layer switching term of SMC and IOSMC added to the
 /// model voltage: `u + k sat(s / phi) + s`.
 #[inline(always)]
-pub fn switching_of<T: Real>(u: [T; 3], s: [T; 3], k: &[f64; 3], phi: &[f64; 3]) -> [T; 3] {
+pub fn switching_of<T: Real>(u: [T; 3], s: [T; 3], k: &Gains, phi: &Gains) -> [T; 3] {
     build(|i| u[i] + (T::splat(k[i]) * (s[i] / T::splat(phi[i])).sat() + s[i]))
 }
 

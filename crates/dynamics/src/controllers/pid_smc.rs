@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::common::diag;
+use super::gains::Gains;
 use super::{CtrlState, Ctx, Law, LinearGains};
 use crate::error::{Range, Result};
 use crate::params::{Params, Shape};
@@ -18,35 +19,35 @@ use crate::V3;
 #[serde(deny_unknown_fields)]
 pub struct PidSmc {
     /// Proportional gain `kp` (eq 27), V/rad.
-    pub kp: [f64; 3],
+    pub kp: Gains,
     /// Derivative gain `kd1` (eq 27).
-    pub kd1: [f64; 3],
+    pub kd1: Gains,
     /// Second-derivative gain `kd2` (eq 27); must be > 0 (eq 30).
-    pub kd2: [f64; 3],
+    pub kd2: Gains,
     /// Switching gain `k` (eq 28).
-    pub k: [f64; 3],
+    pub k: Gains,
     /// Integral gain `kI` (eq 28); must be > 0 (eq 29).
-    pub ki: [f64; 3],
+    pub ki: Gains,
     /// Sliding-surface weight `A1` on `e` (eq 25).
-    pub a1: [f64; 3],
+    pub a1: Gains,
     /// Sliding-surface weight `A2` on `de` (eq 25).
-    pub a2: [f64; 3],
+    pub a2: Gains,
     /// Low-pass filter bandwidth `gamma`, rad/s (eq 12; default 20, docs/model.md section 5).
-    pub gamma: [f64; 3],
+    pub gamma: Gains,
 }
 
 impl Default for PidSmc {
     /// Table 1, with `gamma = 20` rad/s (docs/model.md section 5).
     fn default() -> Self {
         Self {
-            kp: [50.0; 3],
-            kd1: [50.0; 3],
-            kd2: [10.0; 3],
-            k: [50.0; 3],
-            ki: [100.0; 3],
-            a1: [5.0; 3],
-            a2: [5.0; 3],
-            gamma: [20.0; 3],
+            kp: Gains::from([50.0; 3]),
+            kd1: Gains::from([50.0; 3]),
+            kd2: Gains::from([10.0; 3]),
+            k: Gains::from([50.0; 3]),
+            ki: Gains::from([100.0; 3]),
+            a1: Gains::from([5.0; 3]),
+            a2: Gains::from([5.0; 3]),
+            gamma: Gains::from([20.0; 3]),
         }
     }
 }
@@ -78,7 +79,7 @@ impl Law for PidSmc {
     }
 
     fn filter(&self) -> Option<V3> {
-        Some(V3::from(self.gamma))
+        Some(V3::from(self.gamma.three()))
     }
 
     fn linear_gains(&self, _nominal: &Plant, _q: &V3) -> LinearGains {
@@ -92,15 +93,18 @@ impl Law for PidSmc {
 
 impl Params for PidSmc {
     fn visit_mut(&mut self, f: &mut dyn FnMut(&str, Shape, &mut [f64])) {
-        let s = Shape::Vector(3);
-        f("kp", s, &mut self.kp);
-        f("kd1", s, &mut self.kd1);
-        f("kd2", s, &mut self.kd2);
-        f("k", s, &mut self.k);
-        f("ki", s, &mut self.ki);
-        f("a1", s, &mut self.a1);
-        f("a2", s, &mut self.a2);
-        f("gamma", s, &mut self.gamma);
+        f("kp", Shape::Vector(self.kp.len()), self.kp.as_mut_slice());
+        f("kd1", Shape::Vector(self.kd1.len()), self.kd1.as_mut_slice());
+        f("kd2", Shape::Vector(self.kd2.len()), self.kd2.as_mut_slice());
+        f("k", Shape::Vector(self.k.len()), self.k.as_mut_slice());
+        f("ki", Shape::Vector(self.ki.len()), self.ki.as_mut_slice());
+        f("a1", Shape::Vector(self.a1.len()), self.a1.as_mut_slice());
+        f("a2", Shape::Vector(self.a2.len()), self.a2.as_mut_slice());
+        f(
+            "gamma",
+            Shape::Vector(self.gamma.len()),
+            self.gamma.as_mut_slice(),
+        );
     }
 
     /// The sign conditions of the theorem: `kI > 0` (29), `kd2 > 0` (30),
@@ -108,13 +112,13 @@ impl Params for PidSmc {
     /// (eq 12), `kp, kd1` finite. The equalities (31)-(32) and the bound (33)
     /// are reported by `check_conditions`, not enforced.
     fn validate(&self) -> Result<()> {
-        Range::Finite.check_all("kp", &self.kp)?;
-        Range::Finite.check_all("kd1", &self.kd1)?;
-        Range::Positive.check_all("kd2", &self.kd2)?;
-        Range::NonNegative.check_all("k", &self.k)?;
-        Range::Positive.check_all("ki", &self.ki)?;
-        Range::Positive.check_all("a1", &self.a1)?;
-        Range::Positive.check_all("a2", &self.a2)?;
-        Range::Positive.check_all("gamma", &self.gamma)
+        Range::Finite.check_all("kp", self.kp.as_slice())?;
+        Range::Finite.check_all("kd1", self.kd1.as_slice())?;
+        Range::Positive.check_all("kd2", self.kd2.as_slice())?;
+        Range::NonNegative.check_all("k", self.k.as_slice())?;
+        Range::Positive.check_all("ki", self.ki.as_slice())?;
+        Range::Positive.check_all("a1", self.a1.as_slice())?;
+        Range::Positive.check_all("a2", self.a2.as_slice())?;
+        Range::Positive.check_all("gamma", self.gamma.as_slice())
     }
 }

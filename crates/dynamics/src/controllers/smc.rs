@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::common::{lpf_option, smc_linear_gains, validate_smc, visit_smc};
+use super::gains::Gains;
 use super::model::{sliding_of, switching_of, NominalModel};
 use super::{CtrlState, Ctx, Law, LinearGains, OptionalFilter};
 use crate::error::Result;
@@ -19,11 +20,11 @@ use crate::V3;
 #[serde(deny_unknown_fields)]
 pub struct Smc {
     /// Switching gain (Table 1 `k2` = 30), V.
-    pub k: [f64; 3],
+    pub k: Gains,
     /// Boundary-layer width `phi` (Table 1: 0.05), rad/s.
-    pub phi: [f64; 3],
+    pub phi: Gains,
     /// Surface slope `c` (Table 1: 10), 1/s.
-    pub c: [f64; 3],
+    pub c: Gains,
     /// Optional low-pass filter in front.
     #[serde(flatten)]
     pub filter: OptionalFilter,
@@ -32,9 +33,9 @@ pub struct Smc {
 impl Default for Smc {
     fn default() -> Self {
         Self {
-            k: [30.0; 3],
-            phi: [0.05; 3],
-            c: [10.0; 3],
+            k: Gains::from([30.0; 3]),
+            phi: Gains::from([0.05; 3]),
+            c: Gains::from([10.0; 3]),
             filter: OptionalFilter::default(),
         }
     }
