@@ -111,15 +111,15 @@ impl Signals {
 
     #[inline]
     fn rotate(&mut self) {
-        let terms = self
-            .s
-            .iter_mut()
-            .zip(self.c.iter_mut())
-            .zip(self.sh.iter().zip(&self.ch));
-        for ((s, c), (sh, ch)) in terms {
-            let (s0, c0) = (*s, *c);
-            *s = s0 * ch + c0 * sh;
-            *c = c0 * ch - s0 * sh;
+        // Equal-length slices up front: the loop has no bounds checks and
+        // vectorises (the iterator chain it replaces did neither).
+        let n = self.w.len();
+        let (s, c) = (&mut self.s[..n], &mut self.c[..n]);
+        let (sh, ch) = (&self.sh[..n], &self.ch[..n]);
+        for i in 0..n {
+            let (s0, c0) = (s[i], c[i]);
+            s[i] = s0 * ch[i] + c0 * sh[i];
+            c[i] = c0 * ch[i] - s0 * sh[i];
         }
     }
 
@@ -133,21 +133,15 @@ impl Signals {
         let mut q = self.offset;
         let mut qd = [0.0; 3];
         let mut qdd = [0.0; 3];
-        let k = self.k.max(1);
-        let joints = self
-            .a
-            .chunks_exact(k)
-            .zip(self.aw.chunks_exact(k))
-            .zip(self.aw2.chunks_exact(k));
-        let values = self.s.chunks_exact(k).zip(self.c.chunks_exact(k));
-        for (j, (((a, aw), aw2), (s, c))) in joints.zip(values).take(3).enumerate() {
-            for i in 0..k
-                .min(a.len())
-                .min(s.len())
-                .min(c.len())
-                .min(aw.len())
-                .min(aw2.len())
-            {
+        // The reference's 3 K terms are the first entries of every field
+        // (`Trajectory::validate` holds K equal for all of them); summed
+        // in the order of `Trajectory::sample`, so the bits are its.
+        let k = self.k;
+        let m = 3 * k;
+        let (a, aw, aw2) = (&self.a[..m], &self.aw[..m], &self.aw2[..m]);
+        let (s, c) = (&self.s[..m], &self.c[..m]);
+        for j in 0..3 {
+            for i in j * k..(j + 1) * k {
                 q[j] += a[i] * s[i];
                 qd[j] += aw[i] * c[i];
                 qdd[j] -= aw2[i] * s[i];
