@@ -52,6 +52,17 @@ impl std::fmt::Display for StepBound {
 }
 
 impl StepBound {
+    /// No mode seen yet: an infinite bound.
+    pub(crate) fn unbounded(filtered: bool) -> Self {
+        StepBound {
+            max_dt: f64::INFINITY,
+            eigenvalue: Complex::new(0.0, 0.0),
+            t: f64::NAN,
+            phase: 0,
+            filtered,
+        }
+    }
+
     /// Lower the bound to the modes `lambdas` of the loop at `t` (NaN: the
     /// initial state) in plant phase `phase`, where one needs a smaller step.
     pub(crate) fn lower_by(&mut self, lambdas: impl IntoIterator<Item = Complex<f64>>, t: f64, phase: usize) {
@@ -192,18 +203,83 @@ pub(crate) fn dense_eigenvalues(m: nalgebra::DMatrix<f64>) -> Vec<Complex<f64>> 
     vec![Complex::new(-norm, 0.0)]
 }
 
-/// The step bound of `controller` on `sc` (assumes both are valid).
-pub fn step_bound(sc: &Scenario, controller: &ControllerSpec) -> StepBound {
+/// The shortest reach of RK4's stability region along a ray into the left
+/// half-plane: for every decaying `lambda`, [`max_step_for`] is at least
+/// `MIN_RAY_REACH / |lambda|`. The region's boundary comes nearest the
+/// origin at about 122.7 degrees, radius 2.6156 (2.785 on the real axis,
+/// `2 sqrt 2` on the imaginary one); tested in
+/// `the_region_reaches_min_ray_reach_along_every_ray`.
+pub const MIN_RAY_REACH: f64 = 2.6;
+
+/// A sufficient condition, without eigenvalues, for `dt` to be within the
+/// bound of every mode of the `n x n` matrix `a(i, j)`: every eigenvalue
+/// has a modulus at most `||D^-1 A D||_inf` for any diagonal `D`, so if
+/// `dt` times that norm is at most [`MIN_RAY_REACH`] no decaying mode
+/// limits `dt`. `D` balances the row and column norms (Parlett and
+/// Reinsch, as LAPACK's `gebal`, by powers of two, so the scaled entries
+/// are exact); the Jacobians' entries span ~1 to ~1e5 and balancing brings
+/// the norm within a small factor of the spectral radius. False (not
+/// certified, not refused) for NaN entries or a norm too large; the caller
+/// then computes the eigenvalues.
+pub(crate) fn certifies(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64) -> bool {
+    let mut m: Vec<f64> = (0..n * n).map(|k| a(k / n, k % n).abs()).collect();
+    if m.iter().any(|x| !x.is_finite()) {
+        return false;
+    }
+    // The sums round; a relative margin far above their error keeps the
+    // condition sufficient.
+    let holds = |m: &[f64]| {
+        let norm = (0..n)
+            .map(|i| m[i * n..(i + 1) * n].iter().sum::<f64>())
+            .fold(0.0, f64::max);
+        norm * (1.0 + 1e-9) * dt <= MIN_RAY_REACH
+    };
+    for _sweep in 0..20 {
+        if holds(&m) {
+            return true;
+        }
+        let mut done = true;
+        for i in 0..n {
+            let (mut c, mut r) = (0.0, 0.0);
+            for j in (0..n).filter(|&j| j != i) {
+                c += m[j * n + i];
+                r += m[i * n + j];
+            }
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let total = c + r;
+            let mut f = 1.0;
+            while c < r / 2.0 {
+                f *= 2.0;
+                c *= 4.0;
+            }
+            while c >= r * 2.0 {
+                f /= 2.0;
+                c /= 4.0;
+            }
+            if (c + r) / f < 0.95 * total {
+                done = false;
+                // D^-1 A D with d_i *= f: row i / f, column i * f.
+                for j in 0..n {
+                    m[i * n + j] /= f;
+                    m[j * n + i] *= f;
+                }
+            }
+        }
+        if done {
+            break;
+        }
+    }
+    holds(&m)
+}
+
+/// The linearised loop of `controller` on `sc` at every point the bound
+/// looks at: `visit(t, phase, a)` with `t` NaN for the initial state.
+fn for_each_jacobian(sc: &Scenario, controller: &ControllerSpec, mut visit: impl FnMut(f64, usize, &M9)) {
     let law = controller.law();
     let nominal = sc.nominal_plant();
     let gamma = law.filter();
-    let mut best = StepBound {
-        max_dt: f64::INFINITY,
-        eigenvalue: Complex::new(0.0, 0.0),
-        t: f64::NAN,
-        phase: 0,
-        filtered: gamma.is_some(),
-    };
     let samples = 16;
     let points = std::iter::once((f64::NAN, V3::from(sc.initial.q))).chain((0..=samples).map(|i| {
         let t = sc.t_final * i as f64 / samples as f64;
@@ -225,22 +301,101 @@ pub fn step_bound(sc: &Scenario, controller: &ControllerSpec) -> StepBound {
             law.linear_gains(&nominal, &q)
         };
         for (phase, (_, plant)) in phases.iter().enumerate() {
-            let a = jacobian(plant, &gains, gamma, &q);
-            best.lower_by(eigenvalues(&a, gamma.is_some()), t, phase);
+            visit(t, phase, &jacobian(plant, &gains, gamma, &q));
         }
     }
+}
+
+/// The step bound of `controller` on `sc` (assumes both are valid).
+pub fn step_bound(sc: &Scenario, controller: &ControllerSpec) -> StepBound {
+    let filtered = controller.law().filter().is_some();
+    let mut best = StepBound::unbounded(filtered);
+    for_each_jacobian(sc, controller, |t, phase, a| {
+        best.lower_by(eigenvalues(a, filtered), t, phase)
+    });
     best
 }
 
-/// Refuse a step beyond the bound.
-pub fn check_step(sc: &Scenario, controller: &ControllerSpec, dt: f64) -> Result<StepBound> {
-    step_bound(sc, controller).admit(dt)
+/// Refuse a step beyond the bound. A point whose Jacobian [`certifies`]
+/// `dt` needs no eigenvalues; the others are solved as in [`step_bound`],
+/// and a refusal reports the full bound, so the answer and the message
+/// are [`step_bound`]'s, only cheaper when `dt` is well inside.
+pub fn check_step(sc: &Scenario, controller: &ControllerSpec, dt: f64) -> Result<()> {
+    let filtered = controller.law().filter().is_some();
+    let n = if filtered { 9 } else { 6 };
+    let mut seen = StepBound::unbounded(filtered);
+    for_each_jacobian(sc, controller, |t, phase, a| {
+        if !certifies(n, |i, j| a[(i, j)], dt) {
+            seen.lower_by(eigenvalues(a, filtered), t, phase);
+        }
+    });
+    if seen.admit(dt).is_ok() {
+        return Ok(());
+    }
+    step_bound(sc, controller).admit(dt).map(|_| ())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::controllers::PidSmc;
+
+    /// [`MIN_RAY_REACH`] is below the region's reach along every ray into
+    /// the left half-plane (4000 angles from just left of the imaginary
+    /// axis to the negative real axis, three magnitudes).
+    #[test]
+    fn the_region_reaches_min_ray_reach_along_every_ray() {
+        let mut least = f64::INFINITY;
+        for k in 0..=4000 {
+            let theta = std::f64::consts::FRAC_PI_2 * (1.0 + 1e-6 + (1.0 - 1e-6) * k as f64 / 4000.0);
+            for r in [1.0, 3.7e3, 1e6] {
+                let lambda = Complex::from_polar(r, theta);
+                least = least.min(max_step_for(lambda) * r);
+            }
+        }
+        assert!(least >= MIN_RAY_REACH, "{least}");
+        assert!(least < 2.62, "{least}"); // the margin is small: 2.6156
+    }
+
+    /// The certificate is sufficient (never admits a step the eigenvalues
+    /// refuse) and useful (admits the paper's dt = 1e-4 for every law
+    /// without eigenvalues), and check_step agrees with step_bound around
+    /// each law's bound.
+    #[test]
+    fn the_certificate_admits_only_what_the_eigenvalues_admit() {
+        let sc = Scenario::paper();
+        for (name, c) in crate::controllers::kernel_laws() {
+            let bound = step_bound(&sc, &c).max_dt;
+            let filtered = c.law().filter().is_some();
+            let n = if filtered { 9 } else { 6 };
+            let mut certified_all = true;
+            for_each_jacobian(&sc, &c, |_, _, a| {
+                let exact = StepBound::unbounded(filtered);
+                let mut exact = exact;
+                exact.lower_by(eigenvalues(a, filtered), f64::NAN, 0);
+                for dt in [1e-6, 1e-5, 1e-4, 1e-3, 1e-2] {
+                    if certifies(n, |i, j| a[(i, j)], dt) {
+                        assert!(
+                            dt <= exact.max_dt,
+                            "{name}: certified {dt} beyond {}",
+                            exact.max_dt
+                        );
+                    }
+                }
+                certified_all &= certifies(n, |i, j| a[(i, j)], 1e-4);
+            });
+            assert!(certified_all, "{name}: dt = 1e-4 not certified (bound {bound})");
+            for dt in [0.5 * bound, 0.999 * bound, bound, 1.001 * bound, 2.0 * bound] {
+                assert_eq!(
+                    check_step(&sc, &c, dt).is_ok(),
+                    dt <= bound,
+                    "{name} {dt} {bound}"
+                );
+            }
+        }
+        let nan = |_: usize, _: usize| f64::NAN;
+        assert!(!certifies(3, nan, 1e-9));
+    }
 
     #[test]
     fn real_eigenvalue_matches_real_axis_limit() {

@@ -116,7 +116,7 @@ pub fn validate_batch(
     first_bad_sample(overrides.n_samples(), interrupt, |i| {
         let sc = overrides.scenario(base, i)?;
         sc.check_grid(dt)?;
-        crate::stability::check_step(&sc, controller, dt).map(|_| ())
+        crate::stability::check_step(&sc, controller, dt)
     })
 }
 

@@ -258,6 +258,25 @@ fn seven_gains_make_a_seven_joint_controller() {
     assert!(json.contains("\"kp\":[100.0,100.0,100.0]"), "{json}");
 }
 
+/// The admission test (eigenvalues only where the norm certificate does
+/// not hold) agrees with the full bound on both sides of it, for every law
+/// on the Panda and the Puma.
+#[test]
+fn check_step_agrees_with_the_bound() {
+    for robot in ["panda", "puma560"] {
+        let s = ArmScenario::standard(&library::by_name(robot).unwrap());
+        for name in ["pid_smc", "ctc", "smc", "iosmc"] {
+            let law =
+                dynamics::arm::ArmLaw::from_spec(&ControllerSpec::by_name(name).unwrap(), s.dof()).unwrap();
+            let bound = dynamics::arm::step_bound(&s, &law).max_dt;
+            for dt in [1e-6, 5e-5, 1e-4, 0.999 * bound, bound, 1.001 * bound] {
+                let ok = dynamics::arm::check_step(&s, &law, dt).is_ok();
+                assert_eq!(ok, dt <= bound, "{robot} {name}: dt {dt}, bound {bound}");
+            }
+        }
+    }
+}
+
 /// A perturbation that no rigid body has is refused naming the path.
 #[test]
 fn a_non_physical_inertia_is_refused_naming_the_path() {

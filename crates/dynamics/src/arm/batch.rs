@@ -56,7 +56,7 @@ pub fn validate_arm_batch(
     crate::sweep::first_bad_sample(overrides.n_samples(), interrupt, |i| {
         let sc = overrides.scenario(base, i)?;
         sc.check_grid(dt)?;
-        super::stability::check_step(&sc, &law, dt).map(|_| ())
+        super::stability::check_step(&sc, &law, dt)
     })
 }
 

@@ -3,13 +3,13 @@
 //! `3n x 3n` Jacobian of `(q, qd, u_f)` around the reference, for every
 //! plant phase, at the initial state and 17 points of the reference.
 
-use nalgebra::{Complex, DMatrix};
+use nalgebra::DMatrix;
 
 use super::laws::ArmLaw;
 use super::scenario::ArmScenario;
 use crate::error::Result;
 use crate::multibody::Model;
-use crate::stability::{dense_eigenvalues, StepBound};
+use crate::stability::{certifies, dense_eigenvalues, StepBound};
 
 /// `u ~ kp e + kv de + ka dde` of a law at `q` on the nominal model (the
 /// switching terms left out), as [`crate::controllers::LinearGains`].
@@ -47,6 +47,32 @@ fn linear_gains(law: &ArmLaw, mh: &DMatrix<f64>, viscous_volts: &[f64]) -> [DMat
 
 /// The step bound of `law` on `sc` (both valid).
 pub fn step_bound(sc: &ArmScenario, law: &ArmLaw) -> StepBound {
+    let mut best = StepBound::unbounded(law.filter().is_some());
+    for_each_jacobian(sc, law, |t, phase, a| {
+        best.lower_by(dense_eigenvalues(a.clone()), t, phase)
+    });
+    best
+}
+
+/// Refuse a step beyond the bound: as [`crate::stability::check_step`], a
+/// point whose Jacobian certifies `dt` needs no eigenvalues, and a refusal
+/// reports the full bound.
+pub fn check_step(sc: &ArmScenario, law: &ArmLaw, dt: f64) -> Result<()> {
+    let mut seen = StepBound::unbounded(law.filter().is_some());
+    for_each_jacobian(sc, law, |t, phase, a| {
+        if !certifies(a.nrows(), |i, j| a[(i, j)], dt) {
+            seen.lower_by(dense_eigenvalues(a.clone()), t, phase);
+        }
+    });
+    if seen.admit(dt).is_ok() {
+        return Ok(());
+    }
+    step_bound(sc, law).admit(dt).map(|_| ())
+}
+
+/// `visit(t, phase, a)` for the linearised loop at the initial state (`t`
+/// NaN) and 17 points of the reference, in every plant phase.
+fn for_each_jacobian(sc: &ArmScenario, law: &ArmLaw, mut visit: impl FnMut(f64, usize, &DMatrix<f64>)) {
     let n = sc.dof();
     let nominal = sc.robot.nominal();
     let phases = sc.phases();
@@ -54,13 +80,6 @@ pub fn step_bound(sc: &ArmScenario, law: &ArmLaw) -> StepBound {
     let tpv = sc.actuator.torque_per_volt();
     let damping = sc.actuator.reflected_damping();
     let gamma = law.filter();
-    let mut best = StepBound {
-        max_dt: f64::INFINITY,
-        eigenvalue: Complex::new(0.0, 0.0),
-        t: f64::NAN,
-        phase: 0,
-        filtered: gamma.is_some(),
-    };
     let mut ws = nominal.workspace();
     let inertia = |m: &Model, ws: &mut crate::multibody::Workspace, q: &[f64]| {
         let mut mt = DMatrix::zeros(n, n);
@@ -131,13 +150,7 @@ pub fn step_bound(sc: &ArmScenario, law: &ArmLaw) -> StepBound {
                     a
                 }
             };
-            best.lower_by(dense_eigenvalues(a), t, phase);
+            visit(t, phase, &a);
         }
     }
-    best
-}
-
-/// Refuse a step beyond the bound.
-pub fn check_step(sc: &ArmScenario, law: &ArmLaw, dt: f64) -> Result<StepBound> {
-    step_bound(sc, law).admit(dt)
 }
