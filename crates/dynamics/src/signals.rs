@@ -32,22 +32,31 @@ pub struct Nodes {
 /// the disturbance (but its scale), the step and the switch-on steps only,
 /// which is what lets a batch share one generator across samples.
 ///
-/// Every sinusoid (the reference's `3 K` terms, then the disturbance's)
-/// is one entry of the structure-of-arrays fields below, so the rotation
-/// is one vectorisable loop.
+/// The reference's sinusoids are held term-major, four to a row (joints
+/// 0-2 of term `i`, then a padding entry that stays `sin 0 = 0` and
+/// weighs 0), so the rotation and the three joints' sums are four-wide
+/// loops the compiler vectorises; each joint still sums its terms in
+/// `Trajectory::sample`'s order, so the bits are the same. The
+/// disturbance's sinusoids (one per term, shared by the joints) follow.
 #[derive(Debug, Clone)]
 pub struct Signals {
     offset: [f64; 3],
-    /// Reference terms per joint, K.
-    k: usize,
-    // Reference coefficients `a`, `a w`, `(a w) w` (the rounding of
-    // `Trajectory::sample`'s products).
-    a: Vec<f64>,
-    aw: Vec<f64>,
-    aw2: Vec<f64>,
+    // Reference term i: `a`, `a w`, `(a w) w` (the rounding of
+    // `Trajectory::sample`'s products), frequency, phase, half-step
+    // rotation and current value, per joint.
+    a: Vec<Row>,
+    aw: Vec<Row>,
+    aw2: Vec<Row>,
+    ref_w: Vec<Row>,
+    ref_phase: Vec<Row>,
+    ref_sh: Vec<Row>,
+    ref_ch: Vec<Row>,
+    ref_s: Vec<Row>,
+    ref_c: Vec<Row>,
+    // Disturbance term k: amplitude per joint, switch-on step, and its
+    // sinusoid as above.
     dist_amp: Vec<V3>,
     on_step: Vec<usize>,
-    // Every sinusoid: frequency, phase, half-step rotation, current value.
     w: Vec<f64>,
     phase: Vec<f64>,
     sh: Vec<f64>,
@@ -59,13 +68,49 @@ pub struct Signals {
     last: RefSample,
 }
 
+/// One reference term for joints 0-2 and a padding entry.
+type Row = [f64; 4];
+
+/// `(s, c) <- (s ch + c sh, c ch - s sh)`, the rotation through the half
+/// step; the slices are parameters so the compiler knows they do not
+/// overlap.
+#[inline(always)]
+fn rotate_all(s: &mut [f64], c: &mut [f64], sh: &[f64], ch: &[f64]) {
+    let n = s.len().min(c.len()).min(sh.len()).min(ch.len());
+    for i in 0..n {
+        let (s0, c0) = (s[i], c[i]);
+        s[i] = s0 * ch[i] + c0 * sh[i];
+        c[i] = c0 * ch[i] - s0 * sh[i];
+    }
+}
+
 impl Signals {
     /// For step `h`, anchored at `t = 0`; disturbance term `k` is active
     /// in the steps `n >= on_step[k]`.
     pub fn new(traj: &Trajectory, dist: &Disturbance, h: f64, on_step: Vec<usize>) -> Self {
-        let a = traj.amplitude.clone();
-        let aw: Vec<f64> = a.iter().zip(&traj.omega).map(|(a, w)| a * w).collect();
-        let aw2 = aw.iter().zip(&traj.omega).map(|(aw, w)| aw * w).collect();
+        let k = traj.terms();
+        // Entry (j, i) of a (3, K) field, row-major as the trajectory
+        // stores it, into term-major rows; padding `pad`.
+        let rows = |v: &[f64], pad: f64| -> Vec<Row> {
+            (0..k).map(|i| [v[i], v[k + i], v[2 * k + i], pad]).collect()
+        };
+        let aw: Vec<f64> = traj
+            .amplitude
+            .iter()
+            .zip(&traj.omega)
+            .map(|(a, w)| a * w)
+            .collect();
+        let aw2: Vec<f64> = aw.iter().zip(&traj.omega).map(|(aw, w)| aw * w).collect();
+        let ref_w = rows(&traj.omega, 0.0);
+        let half = |w: &Row| -> (Row, Row) {
+            let mut sh = [0.0; 4];
+            let mut ch = [1.0; 4];
+            for l in 0..4 {
+                (sh[l], ch[l]) = Real::sin_cos(0.5 * w[l] * h);
+            }
+            (sh, ch)
+        };
+        let (ref_sh, ref_ch) = ref_w.iter().map(half).unzip();
         let dist_amp = (0..dist.terms())
             .map(|k| {
                 V3::new(
@@ -75,18 +120,23 @@ impl Signals {
                 )
             })
             .collect();
-        let w: Vec<f64> = traj.omega.iter().chain(&dist.omega).copied().collect();
+        let w = dist.omega.clone();
         let (sh, ch) = w.iter().map(|w| Real::sin_cos(0.5 * w * h)).unzip();
         let n = w.len();
         let mut s = Self {
             offset: traj.offset,
-            k: traj.terms(),
-            a,
-            aw,
-            aw2,
+            a: rows(&traj.amplitude, 0.0),
+            aw: rows(&aw, 0.0),
+            aw2: rows(&aw2, 0.0),
+            ref_w,
+            ref_phase: rows(&traj.phase, 0.0),
+            ref_sh,
+            ref_ch,
+            ref_s: vec![[0.0; 4]; k],
+            ref_c: vec![[1.0; 4]; k],
             dist_amp,
             on_step,
-            phase: traj.phase.iter().chain(&dist.phase).copied().collect(),
+            phase: dist.phase.clone(),
             w,
             sh,
             ch,
@@ -104,6 +154,12 @@ impl Signals {
     }
 
     fn anchor(&mut self, t: f64) {
+        for i in 0..self.ref_w.len() {
+            for l in 0..4 {
+                (self.ref_s[i][l], self.ref_c[i][l]) =
+                    Real::sin_cos(self.ref_w[i][l] * t + self.ref_phase[i][l]);
+            }
+        }
         for i in 0..self.w.len() {
             (self.s[i], self.c[i]) = Real::sin_cos(self.w[i] * t + self.phase[i]);
         }
@@ -111,16 +167,13 @@ impl Signals {
 
     #[inline]
     fn rotate(&mut self) {
-        // Equal-length slices up front: the loop has no bounds checks and
-        // vectorises (the iterator chain it replaces did neither).
-        let n = self.w.len();
-        let (s, c) = (&mut self.s[..n], &mut self.c[..n]);
-        let (sh, ch) = (&self.sh[..n], &self.ch[..n]);
-        for i in 0..n {
-            let (s0, c0) = (s[i], c[i]);
-            s[i] = s0 * ch[i] + c0 * sh[i];
-            c[i] = c0 * ch[i] - s0 * sh[i];
-        }
+        rotate_all(
+            self.ref_s.as_flattened_mut(),
+            self.ref_c.as_flattened_mut(),
+            self.ref_sh.as_flattened(),
+            self.ref_ch.as_flattened(),
+        );
+        rotate_all(&mut self.s, &mut self.c, &self.sh, &self.ch);
     }
 
     #[inline]
@@ -130,35 +183,28 @@ impl Signals {
 
     #[inline]
     fn sample_reference(&self) -> RefSample {
-        let mut q = self.offset;
-        let mut qd = [0.0; 3];
-        let mut qdd = [0.0; 3];
-        // The reference's 3 K terms are the first entries of every field
-        // (`Trajectory::validate` holds K equal for all of them); summed
-        // in the order of `Trajectory::sample`, so the bits are its.
-        let k = self.k;
-        let m = 3 * k;
-        let (a, aw, aw2) = (&self.a[..m], &self.aw[..m], &self.aw2[..m]);
-        let (s, c) = (&self.s[..m], &self.c[..m]);
-        for j in 0..3 {
-            for i in j * k..(j + 1) * k {
-                q[j] += a[i] * s[i];
-                qd[j] += aw[i] * c[i];
-                qdd[j] -= aw2[i] * s[i];
+        let mut q = [self.offset[0], self.offset[1], self.offset[2], 0.0];
+        let mut qd = [0.0; 4];
+        let mut qdd = [0.0; 4];
+        let terms = self.a.iter().zip(&self.aw).zip(&self.aw2);
+        for (((a, aw), aw2), (s, c)) in terms.zip(self.ref_s.iter().zip(&self.ref_c)) {
+            for l in 0..4 {
+                q[l] += a[l] * s[l];
+                qd[l] += aw[l] * c[l];
+                qdd[l] -= aw2[l] * s[l];
             }
         }
         RefSample {
-            q: q.into(),
-            qd: qd.into(),
-            qdd: qdd.into(),
+            q: V3::new(q[0], q[1], q[2]),
+            qd: V3::new(qd[0], qd[1], qd[2]),
+            qdd: V3::new(qdd[0], qdd[1], qdd[2]),
         }
     }
 
     #[inline]
     fn sample_disturbance(&self, n: usize) -> V3 {
         let mut tau = V3::zeros();
-        let s = &self.s[3 * self.k.min(self.a.len() / 3)..];
-        for ((amp, s), &on) in self.dist_amp.iter().zip(s).zip(&self.on_step) {
+        for ((amp, s), &on) in self.dist_amp.iter().zip(&self.s).zip(&self.on_step) {
             if n >= on {
                 tau += amp * *s;
             }
