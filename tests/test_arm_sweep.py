@@ -126,3 +126,19 @@ def test_external_noise_runs_on_any_robot_and_is_seeded() -> None:
     res = _core.run_batch(sc, "ctc", ["robot.mass[1]"], [np.ones(2)], dt=5e-5, seed=1)
     assert res["iae"][0].tobytes() == a.iae.tobytes()  # sample 0 draws stream 0
     assert res["iae"][1].tobytes() != a.iae.tobytes()
+
+
+def test_per_joint_gains_are_tuned_on_a_two_joint_arm() -> None:
+    # A 2-joint SMC as the start: each joint's k is its own coordinate of
+    # the search, and the best controller carries them per joint.
+    sc = SC.with_params({"t_final": 0.2})
+    samples = pd.DataFrame({"robot.mass[1]": MASSES[:2]})
+    space = {"k[0]": (3.0, 300.0, "log"), "k[1]": (3.0, 300.0, "log")}
+    kw: dict[str, Any] = {"budget": 8, "seed": 2, "dt": 5e-5, "progress": False, "popsize": 4}
+    res = pidsmc.tune(sc, pidsmc.Smc(k=[30.0, 30.0]), space, samples, **kw)
+    k = res.best.params()["k"]
+    assert np.shape(k) == (2,) and k[0] != k[1]
+    feasible = res.history[res.history["feasible"]]
+    row = feasible.loc[feasible["objective"].idxmin()]
+    np.testing.assert_array_equal(k, [row["k[0]"], row["k[1]"]])
+    assert all(3.0 <= x <= 300.0 for x in k)
