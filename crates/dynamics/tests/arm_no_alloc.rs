@@ -10,9 +10,7 @@
 
 mod common;
 
-use std::sync::atomic::Ordering;
-
-use common::{Counting, ALLOCATIONS};
+use common::{allocations, assert_steps_do_not_allocate, Counting};
 
 use dynamics::arm::{run_arm_batch, simulate_arm, ArmScenario};
 use dynamics::multibody::library;
@@ -22,12 +20,6 @@ use dynamics::{ControllerSpec, SimOptions};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn allocations(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    f();
-    ALLOCATIONS.load(Ordering::SeqCst) - before
-}
 
 /// The robot's standard test with every disturbance switch and the payload
 /// event inside the first 0.015 s, so two horizons past it differ only in
@@ -67,14 +59,8 @@ fn the_general_rk4_loop_does_not_allocate() {
                 (single, batch)
             };
             for measured in [false, true] {
-                count(0.02, measured); // warm-up: first-use initialisation allocates
-                let short = count(0.02, measured);
-                let long = count(0.04, measured);
-                assert_eq!(
-                    short, long,
-                    "{robot} {name} (measured {measured}): allocations (single, batch) grow with the steps"
-                );
-                assert!(short.0 > 0, "the counter counts");
+                let what = format!("{robot} {name} (measured {measured})");
+                assert_steps_do_not_allocate(&what, 0.02, 0.04, |t| count(t, measured));
             }
         }
     }

@@ -8,21 +8,13 @@
 
 mod common;
 
-use std::sync::atomic::Ordering;
-
-use common::{Counting, ALLOCATIONS};
+use common::{allocations, assert_steps_do_not_allocate, Counting};
 
 use dynamics::sweep::{run_batch, Overrides};
 use dynamics::{simulate, ControllerSpec, Scenario, SimOptions};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn allocations(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    f();
-    ALLOCATIONS.load(Ordering::SeqCst) - before
-}
 
 #[test]
 fn rk4_loop_does_not_allocate() {
@@ -52,14 +44,8 @@ fn rk4_loop_does_not_allocate() {
         for measured in [false, true] {
             // Both horizons hold every switch and the event at 3 s, so the
             // set-up is the same and only the number of steps differs.
-            count(3.01, measured); // warm-up: first-use initialisation allocates
-            let short = count(3.01, measured);
-            let long = count(3.5, measured);
-            assert_eq!(
-                short, long,
-                "{name} (measured {measured}): allocations (single, batch) grow with the steps"
-            );
-            assert!(short.0 > 0, "the counter counts");
+            let what = format!("{name} (measured {measured})");
+            assert_steps_do_not_allocate(&what, 3.01, 3.5, |t| count(t, measured));
         }
     }
 }

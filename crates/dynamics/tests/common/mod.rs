@@ -28,3 +28,29 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
+
+/// The allocations `f` makes.
+#[allow(dead_code)] // not every binary that installs the counter uses it
+pub fn allocations(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    f();
+    ALLOCATIONS.load(Ordering::SeqCst) - before
+}
+
+/// `count(horizon)` gives the allocations of a single run and of a batch
+/// over `horizon`: after a warm-up (first-use initialisation allocates),
+/// a short and a long horizon that share their set-up must give the same
+/// counts, and the counter must count.
+#[allow(dead_code)]
+pub fn assert_steps_do_not_allocate(
+    what: &str,
+    short: f64,
+    long: f64,
+    count: impl Fn(f64) -> (usize, usize),
+) {
+    count(short);
+    let a = count(short);
+    let b = count(long);
+    assert_eq!(a, b, "{what}: allocations (single, batch) grow with the steps");
+    assert!(a.0 > 0, "the counter counts");
+}
