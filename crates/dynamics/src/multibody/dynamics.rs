@@ -134,7 +134,6 @@ impl Model {
         self.aba_impl(ws, q, qd, tau, Some(armature), qdd);
     }
 
-    #[allow(clippy::needless_range_loop)] // the workspace arrays share the index
     fn aba_impl(
         &self,
         ws: &mut Workspace,
@@ -145,38 +144,13 @@ impl Model {
         qdd: &mut [f64],
     ) {
         self.check_len(&[q, qd, tau, qdd]);
-        let n = self.dof();
-        self.kinematics(ws, q, Some(qd));
-        for i in 0..n {
-            let ib = &self.bodies[i].inertia;
-            let vj = ws.s[i] * qd[i];
-            ws.sdot[i] = super::spatial::cross_motion(&ws.v[i], &vj); // c_i
-            ws.m6[i] = ib.matrix(); // I^A
-            ws.f[i] = super::spatial::cross_force(&ws.v[i], &ib.mul_motion(&ws.v[i]));
-            // p^A
-        }
-        for i in (0..n).rev() {
-            ws.u6[i] = ws.m6[i] * ws.s[i]; // U
-            ws.d[i] = ws.s[i].dot(&ws.u6[i]) + armature.map_or(0.0, |a| a[i]); // D
-            ws.u[i] = tau[i] - ws.s[i].dot(&ws.f[i]); // u
-            if let Some(p) = self.joints[i].parent {
-                let ia = ws.m6[i] - ws.u6[i] * ws.u6[i].transpose() / ws.d[i];
-                let pa = ws.f[i] + ia * ws.sdot[i] + ws.u6[i] * (ws.u[i] / ws.d[i]);
-                // X^T ia X and X^T pa by blocks (not 6x6 products).
-                let up = ws.pose[i].articulated_to_parent(&ia);
-                ws.m6[p] += up;
-                ws.f[p] += ws.pose[i].force_to_parent(&pa);
-            }
-        }
-        let a0 = self.base_acceleration();
-        for i in 0..n {
-            let ap = match self.joints[i].parent {
-                Some(p) => ws.pose[i].motion_to_child(&ws.a[p]),
-                None => ws.pose[i].motion_to_child(&a0),
-            };
-            let a = ap + ws.sdot[i];
-            qdd[i] = (ws.u[i] - ws.u6[i].dot(&a)) / ws.d[i];
-            ws.a[i] = a + ws.s[i] * qdd[i];
-        }
+        assert_eq!(ws.dof(), self.dof(), "workspace for {} joints, model has {}", ws.dof(), self.dof());
+        // The kernel's form of the model, into the workspace (its buffers
+        // keep their capacity: nothing allocated after the first call).
+        ws.kin.refill(self);
+        ws.bodies.clear();
+        ws.bodies
+            .extend(self.bodies.iter().map(|b| super::tree::RigidInertia::of(&b.inertia)));
+        super::tree::aba(&ws.kin, &ws.bodies, &mut ws.tree, q, qd, tau, armature, qdd);
     }
 }

@@ -293,9 +293,9 @@ pub struct Workspace {
     pub(crate) ic: Vec<Inertia>,
     pub(crate) m6: Vec<Matrix6<f64>>,
     pub(crate) b6: Vec<Matrix6<f64>>,
-    pub(crate) u6: Vec<Vector6<f64>>,
-    pub(crate) d: Vec<f64>,
-    pub(crate) u: Vec<f64>,
+    pub(crate) kin: super::tree::Kinematics,
+    pub(crate) bodies: Vec<super::tree::RigidInertia<f64>>,
+    pub(crate) tree: super::tree::TreeWork<f64>,
 }
 
 impl Workspace {
@@ -313,9 +313,9 @@ impl Workspace {
             ic: vec![Inertia::zero(); n],
             m6: vec![Matrix6::zeros(); n],
             b6: vec![Matrix6::zeros(); n],
-            u6: vec![Vector6::zeros(); n],
-            d: vec![0.0; n],
-            u: vec![0.0; n],
+            kin: super::tree::Kinematics::with_capacity(n),
+            bodies: Vec::with_capacity(n),
+            tree: super::tree::TreeWork::new(n),
         }
     }
 

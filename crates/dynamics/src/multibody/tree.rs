@@ -1,0 +1,679 @@
+//! The articulated-body algorithm written once over [`Real`], with
+//! Featherstone's structural savings (RBDA sections 7.3 and 4.x): the
+//! forward dynamics every RK4 stage of the closed loop needs, for one run
+//! (`f64`, [`super::Model::aba_with_armature`]) and for a batch stepped in
+//! SIMD lanes across samples ([`crate::real::Lanes`]: the kinematics
+//! shared, the inertias, motors and friction per sample). Both evaluate
+//! the same IEEE operations in the same order, so a lane gives the bits of
+//! the same sample run alone.
+//!
+//! What is saved against the 6x6 form:
+//!
+//! - a joint's motion subspace `S` is a coordinate axis of its frame in
+//!   most URDFs and DH tables (the Panda's seven are all `z`): then
+//!   `U = I^A S` is a column of `I^A`, `D = S^T U` one of its entries,
+//!   `S^T f` one component, and the joint rotation `R0 Rz(q)` costs 12
+//!   multiplications; any other unit axis takes the general form;
+//! - the articulated inertia is symmetric and held as its three 3x3 blocks
+//!   (21 numbers); `I^A - U U^T / D` is a rank-1 update of those, and
+//!   `X^T I^a X` is taken by the blocks ([`super::spatial::Pose::articulated_to_parent`]'s
+//!   formula, only the upper triangles of the symmetric blocks);
+//! - each joint's `sin_cos` is taken once per call, by the core's own
+//!   [`crate::trig::sin_cos`] (so the bits do not depend on the platform's
+//!   libm), and nothing is allocated: the buffers live in [`TreeWork`].
+
+use super::model::{Joint, JointKind, Model};
+use crate::real::{build, Real};
+
+/// A 3-vector.
+type V3<T> = [T; 3];
+/// A 3x3 matrix, row-major.
+type M3<T> = [T; 9];
+/// A symmetric 3x3 matrix: `xx, xy, xz, yy, yz, zz`.
+type S3<T> = [T; 6];
+/// A spatial vector `[angular; linear]` (motion) or `[moment; force]`.
+type V6<T> = [T; 6];
+
+/// The motion subspace of a joint, sparse when the axis is a coordinate
+/// axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Axis {
+    /// Rotation about `+e_k`.
+    RevUnit(usize),
+    /// Translation along `+e_k`.
+    PrisUnit(usize),
+    /// Rotation about a unit axis.
+    Rev([f64; 3]),
+    /// Translation along a unit axis.
+    Pris([f64; 3]),
+}
+
+impl Axis {
+    fn of(j: &Joint) -> Axis {
+        let a = [j.axis[0], j.axis[1], j.axis[2]];
+        let unit = (0..3).find(|&k| (0..3).all(|m| a[m] == if m == k { 1.0 } else { 0.0 }));
+        match (j.kind, unit) {
+            (JointKind::Revolute, Some(k)) => Axis::RevUnit(k),
+            (JointKind::Prismatic, Some(k)) => Axis::PrisUnit(k),
+            (JointKind::Revolute, None) => Axis::Rev(a),
+            (JointKind::Prismatic, None) => Axis::Pris(a),
+        }
+    }
+}
+
+/// The constant part of a joint: its parent, axis and placement at `q = 0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct JointKin {
+    parent: Option<usize>,
+    axis: Axis,
+    /// `R0`, row-major.
+    rot: [f64; 9],
+    trans: [f64; 3],
+}
+
+impl JointKin {
+    fn of(j: &Joint) -> Self {
+        let r = &j.origin.rot;
+        Self {
+            parent: j.parent,
+            axis: Axis::of(j),
+            rot: std::array::from_fn(|e| r[(e / 3, e % 3)]),
+            trans: [j.origin.trans[0], j.origin.trans[1], j.origin.trans[2]],
+        }
+    }
+}
+
+/// A model's kinematics (joints and gravity) in the kernel's form.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Kinematics {
+    joints: Vec<JointKin>,
+    gravity: [f64; 3],
+}
+
+impl Kinematics {
+    /// From a model.
+    pub(crate) fn of(model: &Model) -> Self {
+        let mut k = Self::with_capacity(model.dof());
+        k.refill(model);
+        k
+    }
+
+    /// Empty, with room for `n` joints.
+    pub(crate) fn with_capacity(n: usize) -> Self {
+        Self {
+            joints: Vec::with_capacity(n),
+            gravity: [0.0; 3],
+        }
+    }
+
+    /// Overwrite with `model`'s (no allocation once the capacity is there).
+    pub(crate) fn refill(&mut self, model: &Model) {
+        self.joints.clear();
+        self.joints.extend(model.joints.iter().map(JointKin::of));
+        let g = &model.gravity;
+        self.gravity = [g[0], g[1], g[2]];
+    }
+
+    /// The number of joints.
+    pub(crate) fn dof(&self) -> usize {
+        self.joints.len()
+    }
+}
+
+/// A body's spatial inertia about its frame origin: mass, first moment
+/// `h = m c`, rotational inertia `ibar` (symmetric, `xx, xy, xz, yy, yz,
+/// zz`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct RigidInertia<T> {
+    pub(crate) mass: T,
+    pub(crate) h: V3<T>,
+    pub(crate) ibar: S3<T>,
+}
+
+impl RigidInertia<f64> {
+    /// From the model's form.
+    pub(crate) fn of(i: &super::spatial::Inertia) -> Self {
+        let b = &i.ibar;
+        Self {
+            mass: i.mass,
+            h: [i.h[0], i.h[1], i.h[2]],
+            ibar: [b[(0, 0)], b[(0, 1)], b[(0, 2)], b[(1, 1)], b[(1, 2)], b[(2, 2)]],
+        }
+    }
+}
+
+impl<T: Real> RigidInertia<T> {
+    /// Lane `l` of each field from `f(l)` (a batch's per-sample bodies).
+    pub(crate) fn from_lanes(f: impl Fn(usize) -> RigidInertia<f64>) -> Self
+    where
+        T: crate::real::Lane,
+    {
+        let lanes: [RigidInertia<f64>; crate::real::LANES] = std::array::from_fn(|l| {
+            if l < T::WIDTH {
+                f(l)
+            } else {
+                f(0)
+            }
+        });
+        Self {
+            mass: T::from_lanes(|l| lanes[l].mass),
+            h: build(|e| T::from_lanes(|l| lanes[l].h[e])),
+            ibar: build(|e| T::from_lanes(|l| lanes[l].ibar[e])),
+        }
+    }
+}
+
+/// A symmetric articulated-body inertia `[A B; B^T C]` by blocks.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Articulated<T> {
+    a: S3<T>,
+    b: M3<T>,
+    c: S3<T>,
+}
+
+/// The buffers of [`aba`] for `n` joints.
+#[derive(Debug, Clone)]
+pub(crate) struct TreeWork<T> {
+    rot: Vec<M3<T>>,
+    trans: Vec<V3<T>>,
+    v: Vec<V6<T>>,
+    c: Vec<V6<T>>,
+    ia: Vec<Articulated<T>>,
+    pa: Vec<V6<T>>,
+    uu: Vec<V6<T>>,
+    d: Vec<T>,
+    u: Vec<T>,
+    a: Vec<V6<T>>,
+}
+
+impl<T: Real> TreeWork<T> {
+    /// For `n` joints.
+    pub(crate) fn new(n: usize) -> Self {
+        let z = T::splat(0.0);
+        let art = Articulated {
+            a: [z; 6],
+            b: [z; 9],
+            c: [z; 6],
+        };
+        Self {
+            rot: vec![[z; 9]; n],
+            trans: vec![[z; 3]; n],
+            v: vec![[z; 6]; n],
+            c: vec![[z; 6]; n],
+            ia: vec![art; n],
+            pa: vec![[z; 6]; n],
+            uu: vec![[z; 6]; n],
+            d: vec![z; n],
+            u: vec![z; n],
+            a: vec![[z; 6]; n],
+        }
+    }
+}
+
+#[inline(always)]
+fn k<T: Real>(x: f64) -> T {
+    T::splat(x)
+}
+
+#[inline(always)]
+fn cross<T: Real>(a: &V3<T>, b: &V3<T>) -> V3<T> {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+#[inline(always)]
+fn add3<T: Real>(a: &V3<T>, b: &V3<T>) -> V3<T> {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+#[inline(always)]
+fn sub3<T: Real>(a: &V3<T>, b: &V3<T>) -> V3<T> {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// `R x`.
+#[inline(always)]
+fn mul<T: Real>(r: &M3<T>, x: &V3<T>) -> V3<T> {
+    [
+        r[0] * x[0] + r[1] * x[1] + r[2] * x[2],
+        r[3] * x[0] + r[4] * x[1] + r[5] * x[2],
+        r[6] * x[0] + r[7] * x[1] + r[8] * x[2],
+    ]
+}
+
+/// `R^T x`.
+#[inline(always)]
+fn mul_t<T: Real>(r: &M3<T>, x: &V3<T>) -> V3<T> {
+    [
+        r[0] * x[0] + r[3] * x[1] + r[6] * x[2],
+        r[1] * x[0] + r[4] * x[1] + r[7] * x[2],
+        r[2] * x[0] + r[5] * x[1] + r[8] * x[2],
+    ]
+}
+
+/// `S x` for a symmetric `S`.
+#[inline(always)]
+fn sym_mul<T: Real>(s: &S3<T>, x: &V3<T>) -> V3<T> {
+    [
+        s[0] * x[0] + s[1] * x[1] + s[2] * x[2],
+        s[1] * x[0] + s[3] * x[1] + s[4] * x[2],
+        s[2] * x[0] + s[4] * x[1] + s[5] * x[2],
+    ]
+}
+
+/// Column (= row) `k` of a symmetric matrix.
+#[inline(always)]
+fn sym_col<T: Real>(s: &S3<T>, k: usize) -> V3<T> {
+    match k {
+        0 => [s[0], s[1], s[2]],
+        1 => [s[1], s[3], s[4]],
+        _ => [s[2], s[4], s[5]],
+    }
+}
+
+/// `R S R^T` for a symmetric `S` (upper triangle).
+#[inline(always)]
+fn sym_rotate<T: Real>(r: &M3<T>, s: &S3<T>) -> S3<T> {
+    // t = R S, row by row; then (t R^T)_ij = t_i . r_j for i <= j.
+    let row = |i: usize| sym_mul(s, &[r[3 * i], r[3 * i + 1], r[3 * i + 2]]);
+    let (t0, t1, t2) = (row(0), row(1), row(2));
+    let dot = |t: &V3<T>, j: usize| t[0] * r[3 * j] + t[1] * r[3 * j + 1] + t[2] * r[3 * j + 2];
+    [
+        dot(&t0, 0),
+        dot(&t0, 1),
+        dot(&t0, 2),
+        dot(&t1, 1),
+        dot(&t1, 2),
+        dot(&t2, 2),
+    ]
+}
+
+/// `R B R^T` for a full `B`.
+#[inline(always)]
+fn full_rotate<T: Real>(r: &M3<T>, b: &M3<T>) -> M3<T> {
+    // t = R B; out = t R^T.
+    let mut t = [k::<T>(0.0); 9];
+    for i in 0..3 {
+        for j in 0..3 {
+            t[3 * i + j] = r[3 * i] * b[j] + r[3 * i + 1] * b[3 + j] + r[3 * i + 2] * b[6 + j];
+        }
+    }
+    let mut out = [k::<T>(0.0); 9];
+    for i in 0..3 {
+        for j in 0..3 {
+            out[3 * i + j] =
+                t[3 * i] * r[3 * j] + t[3 * i + 1] * r[3 * j + 1] + t[3 * i + 2] * r[3 * j + 2];
+        }
+    }
+    out
+}
+
+/// `X^T I X` of an articulated inertia given in a child frame placed at
+/// `(R, p)` in its parent: with `A' = R A R^T` (likewise `B'`, `C'`) and
+/// `P = [p]x`, `[A' - B'P - (B'P)^T - P C' P,  B' + P C';  ., C']`.
+#[inline(always)]
+fn articulated_to_parent<T: Real>(r: &M3<T>, p: &V3<T>, i: &Articulated<T>) -> Articulated<T> {
+    let a = sym_rotate(r, &i.a);
+    let b = full_rotate(r, &i.b);
+    let c = sym_rotate(r, &i.c);
+    // Row i of X P is (row i of X) x p; column j of P X is p x (column j).
+    let brow = |i: usize| cross(&[b[3 * i], b[3 * i + 1], b[3 * i + 2]], p);
+    let bp = [brow(0), brow(1), brow(2)];
+    let pcol = |j: usize| cross(p, &sym_col(&c, j));
+    let pc = [pcol(0), pcol(1), pcol(2)]; // columns of P C'
+    // (P C') P: row i is (row i of P C') x p; symmetric, upper triangle.
+    let pc_row = |i: usize| [pc[0][i], pc[1][i], pc[2][i]];
+    let pcp = [cross(&pc_row(0), p), cross(&pc_row(1), p), cross(&pc_row(2), p)];
+    let aa = [
+        a[0] - bp[0][0] - bp[0][0] - pcp[0][0],
+        a[1] - bp[0][1] - bp[1][0] - pcp[0][1],
+        a[2] - bp[0][2] - bp[2][0] - pcp[0][2],
+        a[3] - bp[1][1] - bp[1][1] - pcp[1][1],
+        a[4] - bp[1][2] - bp[2][1] - pcp[1][2],
+        a[5] - bp[2][2] - bp[2][2] - pcp[2][2],
+    ];
+    let bb = build(|e| b[e] + pc[e % 3][e / 3]);
+    Articulated { a: aa, b: bb, c }
+}
+
+#[inline(always)]
+fn add_articulated<T: Real>(to: &mut Articulated<T>, x: &Articulated<T>) {
+    for e in 0..6 {
+        to.a[e] = to.a[e] + x.a[e];
+        to.c[e] = to.c[e] + x.c[e];
+    }
+    for e in 0..9 {
+        to.b[e] = to.b[e] + x.b[e];
+    }
+}
+
+/// The articulated form of a rigid inertia: `[ibar, [h]x; -[h]x, m 1]`.
+#[inline(always)]
+fn articulated_of<T: Real>(b: &RigidInertia<T>) -> Articulated<T> {
+    let z = k::<T>(0.0);
+    let h = &b.h;
+    Articulated {
+        a: b.ibar,
+        b: [z, -h[2], h[1], h[2], z, -h[0], -h[1], h[0], z],
+        c: [b.mass, z, z, b.mass, z, b.mass],
+    }
+}
+
+/// `I^A m` of a motion vector by blocks: `(A w + B v, B^T w + C v)`.
+#[inline(always)]
+fn articulated_mul<T: Real>(i: &Articulated<T>, m: &V6<T>) -> V6<T> {
+    let (w, v) = ([m[0], m[1], m[2]], [m[3], m[4], m[5]]);
+    let aw = sym_mul(&i.a, &w);
+    let bv = mul(&i.b, &v);
+    let btw = mul_t(&i.b, &w);
+    let cv = sym_mul(&i.c, &v);
+    [
+        aw[0] + bv[0],
+        aw[1] + bv[1],
+        aw[2] + bv[2],
+        btw[0] + cv[0],
+        btw[1] + cv[1],
+        btw[2] + cv[2],
+    ]
+}
+
+/// `R0 Rj(q)` and the translation of a joint at `q`.
+#[inline(always)]
+fn joint_pose<T: Real>(j: &JointKin, q: T) -> (M3<T>, V3<T>) {
+    let r0: M3<T> = build(|e| T::splat(j.rot[e]));
+    let p0: V3<T> = build(|e| T::splat(j.trans[e]));
+    match j.axis {
+        Axis::RevUnit(axis) => {
+            let (s, c) = q.sin_cos();
+            // The two columns of R0 the rotation mixes: (a, b) -> (a c + b s,
+            // b c - a s), the third kept.
+            let (ia, ib) = ((axis + 1) % 3, (axis + 2) % 3);
+            let mut r = r0;
+            for row in 0..3 {
+                let (a, b) = (r0[3 * row + ia], r0[3 * row + ib]);
+                r[3 * row + ia] = a * c + b * s;
+                r[3 * row + ib] = b * c - a * s;
+            }
+            (r, p0)
+        }
+        Axis::Rev(a) => {
+            // Rodrigues: Rj = I + s [a] + (1 - c) [a]^2.
+            let (s, c) = q.sin_cos();
+            let omc = k::<T>(1.0) - c;
+            let ax: V3<T> = build(|e| T::splat(a[e]));
+            let mut rj = [k::<T>(0.0); 9];
+            for r in 0..3 {
+                for col in 0..3 {
+                    let id = if r == col { 1.0 } else { 0.0 };
+                    // [a]^2 = a a^T - |a|^2 1 with |a| = 1.
+                    let sq = ax[r] * ax[col] - k(id);
+                    let kk = match (r, col) {
+                        (0, 1) => -ax[2],
+                        (0, 2) => ax[1],
+                        (1, 0) => ax[2],
+                        (1, 2) => -ax[0],
+                        (2, 0) => -ax[1],
+                        (2, 1) => ax[0],
+                        _ => k(0.0),
+                    };
+                    rj[3 * r + col] = k::<T>(id) + s * kk + omc * sq;
+                }
+            }
+            let mut r = [k::<T>(0.0); 9];
+            for i in 0..3 {
+                for j2 in 0..3 {
+                    r[3 * i + j2] = r0[3 * i] * rj[j2] + r0[3 * i + 1] * rj[3 + j2] + r0[3 * i + 2] * rj[6 + j2];
+                }
+            }
+            (r, p0)
+        }
+        Axis::PrisUnit(axis) => {
+            let col = [r0[axis], r0[3 + axis], r0[6 + axis]];
+            (r0, [p0[0] + col[0] * q, p0[1] + col[1] * q, p0[2] + col[2] * q])
+        }
+        Axis::Pris(a) => {
+            let d = mul(&r0, &build(|e| T::splat(a[e])));
+            (r0, [p0[0] + d[0] * q, p0[1] + d[1] * q, p0[2] + d[2] * q])
+        }
+    }
+}
+
+/// `S x`.
+#[inline(always)]
+fn s_times<T: Real>(axis: &Axis, x: T) -> V6<T> {
+    let z = k::<T>(0.0);
+    let mut out = [z; 6];
+    match *axis {
+        Axis::RevUnit(a) => out[a] = x,
+        Axis::PrisUnit(a) => out[3 + a] = x,
+        Axis::Rev(a) => {
+            for e in 0..3 {
+                out[e] = T::splat(a[e]) * x;
+            }
+        }
+        Axis::Pris(a) => {
+            for e in 0..3 {
+                out[3 + e] = T::splat(a[e]) * x;
+            }
+        }
+    }
+    out
+}
+
+/// `S^T f`.
+#[inline(always)]
+fn s_dot<T: Real>(axis: &Axis, f: &V6<T>) -> T {
+    match *axis {
+        Axis::RevUnit(a) => f[a],
+        Axis::PrisUnit(a) => f[3 + a],
+        Axis::Rev(a) => T::splat(a[0]) * f[0] + T::splat(a[1]) * f[1] + T::splat(a[2]) * f[2],
+        Axis::Pris(a) => T::splat(a[0]) * f[3] + T::splat(a[1]) * f[4] + T::splat(a[2]) * f[5],
+    }
+}
+
+/// `S^T`-weighted sum `a + S qdd`.
+#[inline(always)]
+fn add_s<T: Real>(axis: &Axis, m: &mut V6<T>, x: T) {
+    match *axis {
+        Axis::RevUnit(a) => m[a] = m[a] + x,
+        Axis::PrisUnit(a) => m[3 + a] = m[3 + a] + x,
+        _ => {
+            let s = s_times(axis, x);
+            for e in 0..6 {
+                m[e] = m[e] + s[e];
+            }
+        }
+    }
+}
+
+/// `U = I^A S`: a column of `I^A` for a coordinate axis.
+#[inline(always)]
+fn ia_times_s<T: Real>(axis: &Axis, i: &Articulated<T>) -> V6<T> {
+    match *axis {
+        Axis::RevUnit(a) => {
+            // (A e_a, B^T e_a): column a of A, row a of B.
+            let col = sym_col(&i.a, a);
+            [col[0], col[1], col[2], i.b[3 * a], i.b[3 * a + 1], i.b[3 * a + 2]]
+        }
+        Axis::PrisUnit(a) => {
+            // (B e_a, C e_a): column a of B and of C.
+            let col = sym_col(&i.c, a);
+            [i.b[a], i.b[3 + a], i.b[6 + a], col[0], col[1], col[2]]
+        }
+        _ => articulated_mul(i, &s_times(axis, T::splat(1.0))),
+    }
+}
+
+/// `v x (S x)` (the velocity-product acceleration `c`): for a coordinate
+/// axis `e_a`, `w x e_a` and `v x e_a` are two components each.
+#[inline(always)]
+fn cross_s<T: Real>(axis: &Axis, v: &V6<T>, x: T) -> V6<T> {
+    let z = k::<T>(0.0);
+    let (w, vl) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
+    // u x e_a: component (a+1) = u_(a+2), component (a+2) = -u_(a+1).
+    let cross_unit = |u: &V3<T>, a: usize| {
+        let mut o = [z; 3];
+        o[(a + 1) % 3] = u[(a + 2) % 3] * x;
+        o[(a + 2) % 3] = -(u[(a + 1) % 3] * x);
+        o
+    };
+    match *axis {
+        Axis::RevUnit(a) => {
+            let (cw, cv) = (cross_unit(&w, a), cross_unit(&vl, a));
+            [cw[0], cw[1], cw[2], cv[0], cv[1], cv[2]]
+        }
+        Axis::PrisUnit(a) => {
+            let cv = cross_unit(&w, a);
+            [z, z, z, cv[0], cv[1], cv[2]]
+        }
+        Axis::Rev(a) => {
+            let sx: V3<T> = build(|e| T::splat(a[e]) * x);
+            let (cw, cv) = (cross(&w, &sx), cross(&vl, &sx));
+            [cw[0], cw[1], cw[2], cv[0], cv[1], cv[2]]
+        }
+        Axis::Pris(a) => {
+            let sx: V3<T> = build(|e| T::splat(a[e]) * x);
+            let cv = cross(&w, &sx);
+            [z, z, z, cv[0], cv[1], cv[2]]
+        }
+    }
+}
+
+/// A motion vector in parent coordinates to child coordinates.
+#[inline(always)]
+fn motion_to_child<T: Real>(r: &M3<T>, p: &V3<T>, m: &V6<T>) -> V6<T> {
+    let w = [m[0], m[1], m[2]];
+    let wc = mul_t(r, &w);
+    let l = mul_t(r, &sub3(&[m[3], m[4], m[5]], &cross(p, &w)));
+    [wc[0], wc[1], wc[2], l[0], l[1], l[2]]
+}
+
+/// A force vector in child coordinates to parent coordinates.
+#[inline(always)]
+fn force_to_parent<T: Real>(r: &M3<T>, p: &V3<T>, f: &V6<T>) -> V6<T> {
+    let fl = mul(r, &[f[3], f[4], f[5]]);
+    let n = add3(&mul(r, &[f[0], f[1], f[2]]), &cross(p, &fl));
+    [n[0], n[1], n[2], fl[0], fl[1], fl[2]]
+}
+
+/// The bias force `v x* (I v)` of a rigid body.
+#[inline(always)]
+fn bias_force<T: Real>(b: &RigidInertia<T>, v: &V6<T>) -> V6<T> {
+    let (w, vl) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
+    let n = add3(&sym_mul(&b.ibar, &w), &cross(&b.h, &vl));
+    let f = sub3(&[vl[0] * b.mass, vl[1] * b.mass, vl[2] * b.mass], &cross(&b.h, &w));
+    let top = add3(&cross(&w, &n), &cross(&vl, &f));
+    let bot = cross(&w, &f);
+    [top[0], top[1], top[2], bot[0], bot[1], bot[2]]
+}
+
+/// Forward dynamics by the articulated-body algorithm (RBDA table 7.1)
+/// with a rotor inertia `armature[i]` on each joint, added to `D_i`:
+/// `qdd = (M + diag(armature))^-1 (tau - C qd - G)` into `qdd`.
+///
+/// `bodies[i]` is body `i`'s inertia; every slice has [`Kinematics::dof`]
+/// entries, `ws` is sized for them.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn aba<T: Real>(
+    kin: &Kinematics,
+    bodies: &[RigidInertia<T>],
+    ws: &mut TreeWork<T>,
+    q: &[T],
+    qd: &[T],
+    tau: &[T],
+    armature: Option<&[T]>,
+    qdd: &mut [T],
+) {
+    let n = kin.dof();
+    // Forward: placements, velocities, c_i, I^A_i = I_i, p^A_i.
+    for i in 0..n {
+        let j = &kin.joints[i];
+        let (r, p) = joint_pose(j, q[i]);
+        let vj = s_times(&j.axis, qd[i]);
+        let v = match j.parent {
+            Some(pi) => {
+                let vp = motion_to_child(&r, &p, &ws.v[pi]);
+                build(|e| vp[e] + vj[e])
+            }
+            None => vj,
+        };
+        ws.c[i] = cross_s(&j.axis, &v, qd[i]);
+        ws.ia[i] = articulated_of(&bodies[i]);
+        ws.pa[i] = bias_force(&bodies[i], &v);
+        ws.v[i] = v;
+        ws.rot[i] = r;
+        ws.trans[i] = p;
+    }
+    // Backward: U, D, u; the articulated inertia and bias to the parent.
+    for i in (0..n).rev() {
+        let j = &kin.joints[i];
+        let ia = ws.ia[i];
+        let uu = ia_times_s(&j.axis, &ia);
+        let d = s_dot(&j.axis, &uu) + armature.map_or(T::splat(0.0), |a| a[i]);
+        let u = tau[i] - s_dot(&j.axis, &ws.pa[i]);
+        ws.uu[i] = uu;
+        ws.d[i] = d;
+        ws.u[i] = u;
+        if let Some(pi) = j.parent {
+            let ud: V6<T> = build(|e| uu[e] / d);
+            // I^a = I^A - U U^T / D, a symmetric rank-1 update of the blocks.
+            let a = [
+                ia.a[0] - uu[0] * ud[0],
+                ia.a[1] - uu[0] * ud[1],
+                ia.a[2] - uu[0] * ud[2],
+                ia.a[3] - uu[1] * ud[1],
+                ia.a[4] - uu[1] * ud[2],
+                ia.a[5] - uu[2] * ud[2],
+            ];
+            let b = build(|e| ia.b[e] - uu[e / 3] * ud[3 + e % 3]);
+            let c = [
+                ia.c[0] - uu[3] * ud[3],
+                ia.c[1] - uu[3] * ud[4],
+                ia.c[2] - uu[3] * ud[5],
+                ia.c[3] - uu[4] * ud[4],
+                ia.c[4] - uu[4] * ud[5],
+                ia.c[5] - uu[5] * ud[5],
+            ];
+            let small = Articulated { a, b, c };
+            // p^a = p^A + I^a c + U u / D
+            let ic = articulated_mul(&small, &ws.c[i]);
+            let pa: V6<T> = build(|e| ws.pa[i][e] + ic[e] + ud[e] * u);
+            let (r, p) = (ws.rot[i], ws.trans[i]);
+            let up = articulated_to_parent(&r, &p, &small);
+            add_articulated(&mut ws.ia[pi], &up);
+            let fp = force_to_parent(&r, &p, &pa);
+            for e in 0..6 {
+                ws.pa[pi][e] = ws.pa[pi][e] + fp[e];
+            }
+        }
+    }
+    // Forward: accelerations (gravity as the base acceleration -g).
+    let g = kin.gravity;
+    let a0: V6<T> = [
+        k(0.0),
+        k(0.0),
+        k(0.0),
+        T::splat(-g[0]),
+        T::splat(-g[1]),
+        T::splat(-g[2]),
+    ];
+    for i in 0..n {
+        let j = &kin.joints[i];
+        let ap = match j.parent {
+            Some(pi) => ws.a[pi],
+            None => a0,
+        };
+        let x = motion_to_child(&ws.rot[i], &ws.trans[i], &ap);
+        let mut a: V6<T> = build(|e| x[e] + ws.c[i][e]);
+        let uu = &ws.uu[i];
+        let ua = uu[0] * a[0] + uu[1] * a[1] + uu[2] * a[2] + uu[3] * a[3] + uu[4] * a[4] + uu[5] * a[5];
+        let qi = (ws.u[i] - ua) / ws.d[i];
+        qdd[i] = qi;
+        add_s(&j.axis, &mut a, qi);
+        ws.a[i] = a;
+    }
+}
