@@ -5,12 +5,15 @@
 use rayon::prelude::*;
 
 use super::laws::ArmLaw;
-use super::run::simulate_arm;
+use super::lanes::simulate_lanes;
+use super::run::{simulate_arm, ArmOutput};
 use super::scenario::ArmScenario;
 use crate::closed_loop::{SimOptions, Status};
 use crate::controllers::ControllerSpec;
 use crate::error::{Error, Result};
+use crate::measurement::Mode;
 use crate::params::Params;
+use crate::real::LANES;
 use crate::sweep::{Overrides, SampleError};
 
 /// One result row: as [`crate::sweep::Row`], the metrics one value per
@@ -76,30 +79,77 @@ pub fn run_arm_batch(
     first_index: u64,
 ) -> Vec<ArmRow> {
     let n = base.dof();
-    (0..overrides.n_samples())
+    let options = |stream: u64| {
+        let mut opts = SimOptions::new(dt);
+        opts.check_stability = check_stability;
+        opts.interrupt = interrupt;
+        opts.seed = seed;
+        opts.stream = stream;
+        opts
+    };
+    let row = |out: Result<ArmOutput>| match out {
+        Ok(out) => ArmRow {
+            status: out.status,
+            diverged_at: out.diverged_at,
+            error: None,
+            metrics: [out.iae, out.isv, out.max_error, out.chattering],
+        },
+        Err(e) => ArmRow::failed(e, n),
+    };
+    let n_samples = overrides.n_samples();
+    if matches!(controller, ControllerSpec::PidSmc(_)) && base.measurement.mode == Mode::Ideal {
+        // PID-SMC in ideal mode: groups of LANES consecutive samples (fixed by
+        // index, so independent of the thread count) stepped in SIMD lanes,
+        // each lane bit for bit its sample run alone.
+        let groups: Vec<usize> = (0..n_samples.div_ceil(LANES)).collect();
+        return groups
+            .into_par_iter()
+            .flat_map_iter(|g| {
+                let idx: Vec<usize> = (g * LANES..((g + 1) * LANES).min(n_samples)).collect();
+                let mut rows: Vec<Option<ArmRow>> = vec![None; idx.len()];
+                let mut todo = Vec::with_capacity(idx.len());
+                let mut scs = Vec::with_capacity(idx.len());
+                for (k, &i) in idx.iter().enumerate() {
+                    if interrupt.is_some_and(|stop| stop()) {
+                        rows[k] = Some(ArmRow::failed(Error::Interrupted, n));
+                        continue;
+                    }
+                    match overrides.scenario(base, i) {
+                        Ok(sc) if sc.measurement.mode == Mode::Ideal => {
+                            todo.push(k);
+                            scs.push(sc);
+                        }
+                        // A sample switched to measured mode runs alone on its
+                        // own noise stream.
+                        Ok(sc) => {
+                            let opts = options(first_index + i as u64);
+                            rows[k] = Some(row(simulate_arm(&sc, controller, &opts)));
+                        }
+                        Err(e) => rows[k] = Some(ArmRow::failed(e, n)),
+                    }
+                }
+                if !scs.is_empty() {
+                    // (An ideal run draws no noise: the stream is unused.)
+                    let opts = options(first_index + idx[0] as u64);
+                    for (k, out) in todo.into_iter().zip(simulate_lanes(&scs, controller, &opts)) {
+                        rows[k] = Some(row(out));
+                    }
+                }
+                rows.into_iter().map(|r| r.expect("every row filled"))
+            })
+            .collect();
+    }
+    (0..n_samples)
         .into_par_iter()
         .map(|i| {
             if interrupt.is_some_and(|stop| stop()) {
                 return ArmRow::failed(Error::Interrupted, n);
             }
-            let run = |sc: ArmScenario| -> Result<ArmRow> {
-                let mut opts = SimOptions::new(dt);
-                opts.check_stability = check_stability;
-                opts.interrupt = interrupt;
-                opts.seed = seed;
-                opts.stream = first_index + i as u64;
-                let out = simulate_arm(&sc, controller, &opts)?;
-                Ok(ArmRow {
-                    status: out.status,
-                    diverged_at: out.diverged_at,
-                    error: None,
-                    metrics: [out.iae, out.isv, out.max_error, out.chattering],
-                })
-            };
+            let opts = options(first_index + i as u64);
             overrides
                 .scenario(base, i)
-                .and_then(run)
-                .unwrap_or_else(|e| ArmRow::failed(e, n))
+                .and_then(|sc| simulate_arm(&sc, controller, &opts))
+                .map_or_else(|e| ArmRow::failed(e, n), |out| row(Ok(out)))
         })
         .collect()
 }
@@ -144,6 +194,70 @@ mod tests {
         }
         let err = validate_arm_batch(&base, &c, &ov, 1e-4, None).unwrap_err();
         assert_eq!(err.sample, 3);
+    }
+
+    /// The Panda under PID-SMC in lanes: rows equal the samples run alone
+    /// bit for bit (metrics and status) at 1 and 3 threads, with an invalid
+    /// sample, a partial last group, per-sample references (not shared
+    /// across the lanes) and a lane that runs away while the others finish.
+    #[test]
+    fn panda_lanes_equal_single_runs_bit_for_bit() {
+        let mut base = ArmScenario::standard(&library::by_name("panda").unwrap());
+        base.t_final = 0.05;
+        base.events.time = vec![0.02];
+        base.settle_time = 0.01;
+        let c = ControllerSpec::by_name("pid_smc").unwrap();
+        let n_samples = 11;
+        let mass: Vec<f64> = (0..n_samples).map(|i| 2.0 + 0.1 * i as f64).collect();
+        let mut mass_col = mass.clone();
+        mass_col[5] = -1.0; // invalid
+        let phase: Vec<f64> = (0..n_samples).map(|i| if i >= 8 { 0.3 } else { 0.0 }).collect();
+        // Sample 2 runs away: it starts next to the runaway bound |q| = 1e4,
+        // moving towards it.
+        let q0: Vec<f64> = (0..n_samples)
+            .map(|i| if i == 2 { 9999.9 } else { base.initial_q[3] })
+            .collect();
+        let mut paths = vec!["robot.mass[3]".to_string(), "trajectory.phase[2]".into(), "initial.q[3]".into()];
+        let qd0: Vec<f64> = (0..n_samples).map(|i| if i == 2 { 1e4 } else { 0.0 }).collect();
+        paths.push("initial.qd[3]".into());
+        let cols = vec![mass_col, phase.clone(), q0.clone(), qd0.clone()];
+        let ov = Overrides::new(&base, &paths, cols, n_samples).unwrap();
+        let rows = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| run_arm_batch(&base, &c, &ov, 1e-4, false, None, 0, 0))
+        };
+        let (one, three) = (rows(1), rows(3));
+        assert_eq!(format!("{one:?}"), format!("{three:?}"));
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let mut diverged = 0;
+        for (i, row) in one.iter().enumerate() {
+            if i == 5 {
+                assert_eq!(row.status, Status::Invalid);
+                continue;
+            }
+            let mut sc = base.clone();
+            sc.set("robot.mass[3]", &[mass[i]]).unwrap();
+            sc.set("trajectory.phase[2]", &[phase[i]]).unwrap();
+            sc.set("initial.q[3]", &[q0[i]]).unwrap();
+            sc.set("initial.qd[3]", &[qd0[i]]).unwrap();
+            let mut opts = SimOptions::new(1e-4);
+            opts.check_stability = false;
+            let alone = simulate_arm(&sc, &c, &opts).unwrap();
+            assert_eq!(row.status, alone.status, "sample {i}");
+            assert_eq!(row.diverged_at, alone.diverged_at, "sample {i}");
+            if alone.status == Status::Diverged {
+                diverged += 1;
+                continue;
+            }
+            let metrics = [&alone.iae, &alone.isv, &alone.max_error, &alone.chattering];
+            for (got, want) in row.metrics.iter().zip(metrics) {
+                assert_eq!(bits(got), bits(want), "sample {i}");
+            }
+        }
+        assert_eq!(diverged, 1, "sample 2 should run away");
     }
 
     /// JSON gives the scenario back exactly (library robots, a changed

@@ -15,6 +15,7 @@
 //! | `laws.rs` | the four laws on `n` joints, built from a [`crate::ControllerSpec`] |
 //! | `stability.rs` | the RK4 step-size bound on `n` joints (docs/model.md section 11) |
 //! | `batch.rs` | batches of samples in parallel ([`run_arm_batch`]) |
+//! | `lanes.rs` | PID-SMC batches stepped in SIMD lanes across samples, bit for bit the lone runs |
 //! | `wire.rs` | the scenario as exact JSON |
 //! | `run.rs` | [`simulate_arm`]: set-up checks, the RK4 loop, metrics, divergence |
 
@@ -23,6 +24,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod batch;
+mod lanes;
 mod laws;
 mod run;
 mod scenario;

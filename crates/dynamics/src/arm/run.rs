@@ -187,13 +187,13 @@ impl Loop<'_> {
 
 /// The time signals at the three RK4 nodes of a step (`t`, `t + h/2`,
 /// `t + h`): reference rows `[q, qd, qdd]` and the disturbance.
-struct Nodes {
-    r: [[Vec<f64>; 3]; 3],
-    tau_d: [Vec<f64>; 3],
+pub(super) struct Nodes {
+    pub(super) r: [[Vec<f64>; 3]; 3],
+    pub(super) tau_d: [Vec<f64>; 3],
 }
 
 impl Nodes {
-    fn new(n: usize) -> Self {
+    pub(super) fn new(n: usize) -> Self {
         let z = || vec![0.0; n];
         Self {
             r: [[z(), z(), z()], [z(), z(), z()], [z(), z(), z()]],
@@ -201,7 +201,7 @@ impl Nodes {
         }
     }
 
-    fn fill(&mut self, sc: &ArmScenario, node: usize, t: f64, active: &[bool]) {
+    pub(super) fn fill(&mut self, sc: &ArmScenario, node: usize, t: f64, active: &[bool]) {
         let [q, qd, qdd] = &mut self.r[node];
         sc.trajectory.sample_into(t, q, qd, qdd);
         sc.disturbance
@@ -211,7 +211,7 @@ impl Nodes {
     /// Node 0 of the next step: the reference of this step's node 2 (the
     /// same time, `(n + 1) dt`), the disturbance anew (its active terms may
     /// switch at the boundary).
-    fn advance(&mut self, sc: &ArmScenario, t: f64, active: &[bool]) {
+    pub(super) fn advance(&mut self, sc: &ArmScenario, t: f64, active: &[bool]) {
         let [a, _, c] = &mut self.r;
         std::mem::swap(a, c);
         sc.disturbance.torque_into(t, |k| active[k], &mut self.tau_d[0]);
@@ -269,7 +269,7 @@ impl Boundary {
     }
 }
 
-fn runaway(x: &[f64], n: usize) -> bool {
+pub(super) fn runaway(x: &[f64], n: usize) -> bool {
     x.iter().enumerate().any(|(i, &v)| {
         let limit = if i < n {
             RUNAWAY_Q
@@ -283,47 +283,85 @@ fn runaway(x: &[f64], n: usize) -> bool {
     })
 }
 
+/// A run's checked set-up: the law, the step count, the plant of each
+/// phase with its first step, the disturbance switch-on steps, the motors
+/// and the first step of the `max |e|` window.
+pub(super) struct Setup {
+    pub(super) law: ArmLaw,
+    pub(super) n_steps: usize,
+    pub(super) phases: Vec<(usize, Model)>,
+    pub(super) on_step: Vec<usize>,
+    pub(super) motors: Motors,
+    pub(super) settle_step: usize,
+}
+
+impl Setup {
+    /// Validate `sc` and `controller` for a run of step `opts.dt` (the
+    /// step bound if `opts.check_stability`) and set it up.
+    pub(super) fn new(sc: &ArmScenario, controller: &ControllerSpec, opts: &SimOptions) -> Result<Self> {
+        sc.validate()?;
+        controller.validate()?;
+        let n = sc.dof();
+        let law = ArmLaw::from_spec(controller, n)?;
+        let dt = opts.dt;
+        let steps_f = sc.t_final / dt;
+        if dt > 0.0 && steps_f > MAX_STEPS as f64 {
+            return Err(Error::TooLarge {
+                path: "dt".into(),
+                value: dt,
+                limit: MAX_STEPS as f64,
+                what: format!("t_final / dt = {} RK4 steps", crate::error::num(steps_f.round())),
+                hint: "use a larger dt".into(),
+            });
+        }
+        let n_steps = sc.check_grid(dt)?;
+        if opts.check_stability {
+            super::stability::check_step(sc, &law, dt)?;
+        }
+        let phases: Vec<(usize, Model)> = sc
+            .phases()
+            .into_iter()
+            .map(|(t, m)| Ok((on_grid("events.time", t, dt)?, m)))
+            .collect::<Result<_>>()?;
+        let on_step: Vec<usize> = sc
+            .disturbance
+            .t_on
+            .iter()
+            .map(|&t| on_grid("disturbance.t_on", t, dt))
+            .collect::<Result<_>>()?;
+        let motors = Motors {
+            inertia: sc.actuator.reflected_inertia(),
+            damping: sc.actuator.reflected_damping(),
+            torque_per_volt: sc.actuator.torque_per_volt(),
+        };
+        let settle_step = ((sc.settle_time / dt - 1e-6).ceil().max(0.0) as usize).min(n_steps);
+        Ok(Self {
+            law,
+            n_steps,
+            phases,
+            on_step,
+            motors,
+            settle_step,
+        })
+    }
+}
+
 /// Validate, then run `sc` under `controller` with classic RK4 of step
 /// `opts.dt` (`opts.record_every`, `opts.interrupt` as for
 /// [`crate::simulate`]; `opts.check_stability` refuses a step beyond the
 /// RK4 bound, [`super::step_bound`]; in measured mode `opts.seed` and
 /// `opts.stream` key the noise, as for the SCARA).
 pub fn simulate_arm(sc: &ArmScenario, controller: &ControllerSpec, opts: &SimOptions) -> Result<ArmOutput> {
-    sc.validate()?;
-    controller.validate()?;
+    let Setup {
+        law,
+        n_steps,
+        phases,
+        on_step,
+        motors,
+        settle_step,
+    } = Setup::new(sc, controller, opts)?;
     let n = sc.dof();
-    let law = ArmLaw::from_spec(controller, n)?;
     let dt = opts.dt;
-    let steps_f = sc.t_final / dt;
-    if dt > 0.0 && steps_f > MAX_STEPS as f64 {
-        return Err(Error::TooLarge {
-            path: "dt".into(),
-            value: dt,
-            limit: MAX_STEPS as f64,
-            what: format!("t_final / dt = {} RK4 steps", crate::error::num(steps_f.round())),
-            hint: "use a larger dt".into(),
-        });
-    }
-    let n_steps = sc.check_grid(dt)?;
-    if opts.check_stability {
-        super::stability::check_step(sc, &law, dt)?;
-    }
-    let phases: Vec<(usize, Model)> = sc
-        .phases()
-        .into_iter()
-        .map(|(t, m)| Ok((on_grid("events.time", t, dt)?, m)))
-        .collect::<Result<_>>()?;
-    let on_step: Vec<usize> = sc
-        .disturbance
-        .t_on
-        .iter()
-        .map(|&t| on_grid("disturbance.t_on", t, dt))
-        .collect::<Result<_>>()?;
-    let motors = Motors {
-        inertia: sc.actuator.reflected_inertia(),
-        damping: sc.actuator.reflected_damping(),
-        torque_per_volt: sc.actuator.torque_per_volt(),
-    };
     let nominal = &phases[0].1;
     let ns = law.states(n);
     let len = 5 * n + ns;
@@ -369,7 +407,6 @@ pub fn simulate_arm(sc: &ArmScenario, controller: &ControllerSpec, opts: &SimOpt
         vec![0.0; len],
         vec![0.0; len],
     );
-    let settle_step = ((sc.settle_time / dt - 1e-6).ceil().max(0.0) as usize).min(n_steps);
     let mut bd = Boundary {
         n,
         settle_step,
