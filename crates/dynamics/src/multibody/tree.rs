@@ -315,7 +315,7 @@ fn full_rotate<T: Real>(r: &M3<T>, b: &M3<T>) -> M3<T> {
 /// `(R, p)` in its parent: with `A' = R A R^T` (likewise `B'`, `C'`) and
 /// `P = [p]x`, `[A' - B'P - (B'P)^T - P C' P,  B' + P C';  ., C']`.
 #[inline(always)]
-fn articulated_to_parent<T: Real>(r: &M3<T>, p: &V3<T>, i: &Articulated<T>) -> Articulated<T> {
+fn add_articulated_to_parent<T: Real>(r: &M3<T>, p: &V3<T>, i: &Articulated<T>, to: &mut Articulated<T>) {
     let a = sym_rotate(r, &i.a);
     let b = full_rotate(r, &i.b);
     let c = sym_rotate(r, &i.c);
@@ -335,31 +335,23 @@ fn articulated_to_parent<T: Real>(r: &M3<T>, p: &V3<T>, i: &Articulated<T>) -> A
         a[4] - bp[1][2] - bp[2][1] - pcp[1][2],
         a[5] - bp[2][2] - bp[2][2] - pcp[2][2],
     ];
-    let bb = build(|e| b[e] + pc[e % 3][e / 3]);
-    Articulated { a: aa, b: bb, c }
-}
-
-#[inline(always)]
-fn add_articulated<T: Real>(to: &mut Articulated<T>, x: &Articulated<T>) {
     for e in 0..6 {
-        to.a[e] = to.a[e] + x.a[e];
-        to.c[e] = to.c[e] + x.c[e];
+        to.a[e] = to.a[e] + aa[e];
+        to.c[e] = to.c[e] + c[e];
     }
     for e in 0..9 {
-        to.b[e] = to.b[e] + x.b[e];
+        to.b[e] = to.b[e] + (b[e] + pc[e % 3][e / 3]);
     }
 }
 
-/// The articulated form of a rigid inertia: `[ibar, [h]x; -[h]x, m 1]`.
+/// `to = ` the articulated form of a rigid inertia (in place: no temporary).
 #[inline(always)]
-fn articulated_of<T: Real>(b: &RigidInertia<T>) -> Articulated<T> {
+fn set_articulated<T: Real>(to: &mut Articulated<T>, b: &RigidInertia<T>) {
     let z = k::<T>(0.0);
     let h = &b.h;
-    Articulated {
-        a: b.ibar,
-        b: [z, -h[2], h[1], h[2], z, -h[0], -h[1], h[0], z],
-        c: [b.mass, z, z, b.mass, z, b.mass],
-    }
+    to.a = b.ibar;
+    to.b = [z, -h[2], h[1], h[2], z, -h[0], -h[1], h[0], z];
+    to.c = [b.mass, z, z, b.mass, z, b.mass];
 }
 
 /// `I^A m` of a motion vector by blocks: `(A w + B v, B^T w + C v)`.
@@ -380,24 +372,24 @@ fn articulated_mul<T: Real>(i: &Articulated<T>, m: &V6<T>) -> V6<T> {
     ]
 }
 
-/// `R0 Rj(q)` and the translation of a joint at `q`.
+/// `R0 Rj(q)` and the translation of a joint at `q`, into `rot`, `trans`.
 #[inline(always)]
-fn joint_pose<T: Real>(j: &JointKin, q: T) -> (M3<T>, V3<T>) {
+fn joint_pose<T: Real>(axis: &Axis, j: &JointKin, q: T, rot: &mut M3<T>, trans: &mut V3<T>) {
     let r0: M3<T> = build(|e| T::splat(j.rot[e]));
     let p0: V3<T> = build(|e| T::splat(j.trans[e]));
-    match j.axis {
+    match *axis {
         Axis::RevUnit(axis) => {
             let (s, c) = q.sin_cos();
             // The two columns of R0 the rotation mixes: (a, b) -> (a c + b s,
             // b c - a s), the third kept.
             let (ia, ib) = ((axis + 1) % 3, (axis + 2) % 3);
-            let mut r = r0;
+            *rot = r0;
             for row in 0..3 {
                 let (a, b) = (r0[3 * row + ia], r0[3 * row + ib]);
-                r[3 * row + ia] = a * c + b * s;
-                r[3 * row + ib] = b * c - a * s;
+                rot[3 * row + ia] = a * c + b * s;
+                rot[3 * row + ib] = b * c - a * s;
             }
-            (r, p0)
+            *trans = p0;
         }
         Axis::Rev(a) => {
             // Rodrigues: Rj = I + s [a] + (1 - c) [a]^2.
@@ -422,21 +414,22 @@ fn joint_pose<T: Real>(j: &JointKin, q: T) -> (M3<T>, V3<T>) {
                     rj[3 * r + col] = k::<T>(id) + s * kk + omc * sq;
                 }
             }
-            let mut r = [k::<T>(0.0); 9];
             for i in 0..3 {
                 for j2 in 0..3 {
-                    r[3 * i + j2] = r0[3 * i] * rj[j2] + r0[3 * i + 1] * rj[3 + j2] + r0[3 * i + 2] * rj[6 + j2];
+                    rot[3 * i + j2] = r0[3 * i] * rj[j2] + r0[3 * i + 1] * rj[3 + j2] + r0[3 * i + 2] * rj[6 + j2];
                 }
             }
-            (r, p0)
+            *trans = p0;
         }
         Axis::PrisUnit(axis) => {
             let col = [r0[axis], r0[3 + axis], r0[6 + axis]];
-            (r0, [p0[0] + col[0] * q, p0[1] + col[1] * q, p0[2] + col[2] * q])
+            *rot = r0;
+            *trans = [p0[0] + col[0] * q, p0[1] + col[1] * q, p0[2] + col[2] * q];
         }
         Axis::Pris(a) => {
             let d = mul(&r0, &build(|e| T::splat(a[e])));
-            (r0, [p0[0] + d[0] * q, p0[1] + d[1] * q, p0[2] + d[2] * q])
+            *rot = r0;
+            *trans = [p0[0] + d[0] * q, p0[1] + d[1] * q, p0[2] + d[2] * q];
         }
     }
 }
@@ -570,6 +563,33 @@ fn bias_force<T: Real>(b: &RigidInertia<T>, v: &V6<T>) -> V6<T> {
     [top[0], top[1], top[2], bot[0], bot[1], bot[2]]
 }
 
+/// Run `$body` with `$ax` bound to `$axis`, as a compile-time constant
+/// for the coordinate axes of revolute joints (the common case), so the
+/// sparse forms' indices are constants and the lane values stay in
+/// registers; any other axis runs the general code.
+macro_rules! by_axis {
+    ($axis:expr, |$ax:ident| $body:block) => {
+        match $axis {
+            Axis::RevUnit(0) => {
+                let $ax = Axis::RevUnit(0);
+                $body
+            }
+            Axis::RevUnit(1) => {
+                let $ax = Axis::RevUnit(1);
+                $body
+            }
+            Axis::RevUnit(2) => {
+                let $ax = Axis::RevUnit(2);
+                $body
+            }
+            other => {
+                let $ax = other;
+                $body
+            }
+        }
+    };
+}
+
 /// Forward dynamics by the articulated-body algorithm (RBDA table 7.1)
 /// with a rotor inertia `armature[i]` on each joint, added to `D_i`:
 /// `qdd = (M + diag(armature))^-1 (tau - C qd - G)` into `qdd`.
@@ -589,67 +609,89 @@ pub(crate) fn aba<T: Real>(
     qdd: &mut [T],
 ) {
     let n = kin.dof();
+    // Every slice cut to n up front, so the loops below index without
+    // bounds checks (only the parents' indices are checked).
+    let joints = &kin.joints[..n];
+    let (bodies, q, qd, tau) = (&bodies[..n], &q[..n], &qd[..n], &tau[..n]);
+    let qdd = &mut qdd[..n];
+    let armature = armature.map(|x| &x[..n]);
+    let TreeWork {
+        rot,
+        trans,
+        v: vel,
+        c: bias_acc,
+        ia: art,
+        pa: bias,
+        uu: big_u,
+        d: big_d,
+        u: small_u,
+        a: acc,
+    } = ws;
+    let (rot, trans, vel, bias_acc) = (&mut rot[..n], &mut trans[..n], &mut vel[..n], &mut bias_acc[..n]);
+    let (art, bias, big_u) = (&mut art[..n], &mut bias[..n], &mut big_u[..n]);
+    let (big_d, small_u, acc) = (&mut big_d[..n], &mut small_u[..n], &mut acc[..n]);
     // Forward: placements, velocities, c_i, I^A_i = I_i, p^A_i.
     for i in 0..n {
-        let j = &kin.joints[i];
-        let (r, p) = joint_pose(j, q[i]);
-        let vj = s_times(&j.axis, qd[i]);
-        let v = match j.parent {
-            Some(pi) => {
-                let vp = motion_to_child(&r, &p, &ws.v[pi]);
-                build(|e| vp[e] + vj[e])
-            }
-            None => vj,
-        };
-        ws.c[i] = cross_s(&j.axis, &v, qd[i]);
-        ws.ia[i] = articulated_of(&bodies[i]);
-        ws.pa[i] = bias_force(&bodies[i], &v);
-        ws.v[i] = v;
-        ws.rot[i] = r;
-        ws.trans[i] = p;
+        let j = &joints[i];
+        by_axis!(j.axis, |ax| {
+            joint_pose(&ax, j, q[i], &mut rot[i], &mut trans[i]);
+            let (r, p) = (&rot[i], &trans[i]);
+            let vj = s_times(&ax, qd[i]);
+            let v = match j.parent {
+                Some(pi) => {
+                    let vp = motion_to_child(r, p, &vel[pi]);
+                    build(|e| vp[e] + vj[e])
+                }
+                None => vj,
+            };
+            bias_acc[i] = cross_s(&ax, &v, qd[i]);
+            set_articulated(&mut art[i], &bodies[i]);
+            bias[i] = bias_force(&bodies[i], &v);
+            vel[i] = v;
+        });
     }
-    // Backward: U, D, u; the articulated inertia and bias to the parent.
+    // Backward: U, D, u; the articulated inertia and bias to the parent
+    // (in place: I^A_i is not needed once U and D are taken).
     for i in (0..n).rev() {
-        let j = &kin.joints[i];
-        let ia = ws.ia[i];
-        let uu = ia_times_s(&j.axis, &ia);
-        let d = s_dot(&j.axis, &uu) + armature.map_or(T::splat(0.0), |a| a[i]);
-        let u = tau[i] - s_dot(&j.axis, &ws.pa[i]);
-        ws.uu[i] = uu;
-        ws.d[i] = d;
-        ws.u[i] = u;
-        if let Some(pi) = j.parent {
-            let ud: V6<T> = build(|e| uu[e] / d);
-            // I^a = I^A - U U^T / D, a symmetric rank-1 update of the blocks.
-            let a = [
-                ia.a[0] - uu[0] * ud[0],
-                ia.a[1] - uu[0] * ud[1],
-                ia.a[2] - uu[0] * ud[2],
-                ia.a[3] - uu[1] * ud[1],
-                ia.a[4] - uu[1] * ud[2],
-                ia.a[5] - uu[2] * ud[2],
-            ];
-            let b = build(|e| ia.b[e] - uu[e / 3] * ud[3 + e % 3]);
-            let c = [
-                ia.c[0] - uu[3] * ud[3],
-                ia.c[1] - uu[3] * ud[4],
-                ia.c[2] - uu[3] * ud[5],
-                ia.c[3] - uu[4] * ud[4],
-                ia.c[4] - uu[4] * ud[5],
-                ia.c[5] - uu[5] * ud[5],
-            ];
-            let small = Articulated { a, b, c };
-            // p^a = p^A + I^a c + U u / D
-            let ic = articulated_mul(&small, &ws.c[i]);
-            let pa: V6<T> = build(|e| ws.pa[i][e] + ic[e] + ud[e] * u);
-            let (r, p) = (ws.rot[i], ws.trans[i]);
-            let up = articulated_to_parent(&r, &p, &small);
-            add_articulated(&mut ws.ia[pi], &up);
-            let fp = force_to_parent(&r, &p, &pa);
-            for e in 0..6 {
-                ws.pa[pi][e] = ws.pa[pi][e] + fp[e];
+        let j = &joints[i];
+        by_axis!(j.axis, |ax| {
+            let (head, tail) = art.split_at_mut(i);
+            let ia = &mut tail[0];
+            let uu = ia_times_s(&ax, ia);
+            let d = s_dot(&ax, &uu) + armature.map_or(T::splat(0.0), |a| a[i]);
+            let u = tau[i] - s_dot(&ax, &bias[i]);
+            big_u[i] = uu;
+            big_d[i] = d;
+            small_u[i] = u;
+            if let Some(pi) = j.parent {
+                let ud: V6<T> = build(|e| uu[e] / d);
+                // I^a = I^A - U U^T / D, a symmetric rank-1 update of the blocks.
+                ia.a[0] = ia.a[0] - uu[0] * ud[0];
+                ia.a[1] = ia.a[1] - uu[0] * ud[1];
+                ia.a[2] = ia.a[2] - uu[0] * ud[2];
+                ia.a[3] = ia.a[3] - uu[1] * ud[1];
+                ia.a[4] = ia.a[4] - uu[1] * ud[2];
+                ia.a[5] = ia.a[5] - uu[2] * ud[2];
+                for e in 0..9 {
+                    ia.b[e] = ia.b[e] - uu[e / 3] * ud[3 + e % 3];
+                }
+                ia.c[0] = ia.c[0] - uu[3] * ud[3];
+                ia.c[1] = ia.c[1] - uu[3] * ud[4];
+                ia.c[2] = ia.c[2] - uu[3] * ud[5];
+                ia.c[3] = ia.c[3] - uu[4] * ud[4];
+                ia.c[4] = ia.c[4] - uu[4] * ud[5];
+                ia.c[5] = ia.c[5] - uu[5] * ud[5];
+                // p^a = p^A + I^a c + U u / D
+                let ic = articulated_mul(ia, &bias_acc[i]);
+                let pa: V6<T> = build(|e| bias[i][e] + ic[e] + ud[e] * u);
+                let (r, p) = (&rot[i], &trans[i]);
+                add_articulated_to_parent(r, p, ia, &mut head[pi]);
+                let fp = force_to_parent(r, p, &pa);
+                for e in 0..6 {
+                    bias[pi][e] = bias[pi][e] + fp[e];
+                }
             }
-        }
+        });
     }
     // Forward: accelerations (gravity as the base acceleration -g).
     let g = kin.gravity;
@@ -662,18 +704,21 @@ pub(crate) fn aba<T: Real>(
         T::splat(-g[2]),
     ];
     for i in 0..n {
-        let j = &kin.joints[i];
-        let ap = match j.parent {
-            Some(pi) => ws.a[pi],
-            None => a0,
-        };
-        let x = motion_to_child(&ws.rot[i], &ws.trans[i], &ap);
-        let mut a: V6<T> = build(|e| x[e] + ws.c[i][e]);
-        let uu = &ws.uu[i];
-        let ua = uu[0] * a[0] + uu[1] * a[1] + uu[2] * a[2] + uu[3] * a[3] + uu[4] * a[4] + uu[5] * a[5];
-        let qi = (ws.u[i] - ua) / ws.d[i];
-        qdd[i] = qi;
-        add_s(&j.axis, &mut a, qi);
-        ws.a[i] = a;
+        let j = &joints[i];
+        by_axis!(j.axis, |ax| {
+            let ap = match j.parent {
+                Some(pi) => acc[pi],
+                None => a0,
+            };
+            let x = motion_to_child(&rot[i], &trans[i], &ap);
+            let c = &bias_acc[i];
+            let mut a: V6<T> = build(|e| x[e] + c[e]);
+            let uu = &big_u[i];
+            let ua = uu[0] * a[0] + uu[1] * a[1] + uu[2] * a[2] + uu[3] * a[3] + uu[4] * a[4] + uu[5] * a[5];
+            let qi = (small_u[i] - ua) / big_d[i];
+            qdd[i] = qi;
+            add_s(&ax, &mut a, qi);
+            acc[i] = a;
+        });
     }
 }
