@@ -69,6 +69,10 @@ pub(crate) struct JointKin {
     /// `R0`, row-major.
     rot: [f64; 9],
     trans: [f64; 3],
+    /// The joint frame's origin is the parent's at every `q` (a revolute
+    /// joint with a zero offset): the translation terms vanish and are
+    /// skipped.
+    at_origin: bool,
 }
 
 impl JointKin {
@@ -79,6 +83,7 @@ impl JointKin {
             axis: Axis::of(j),
             rot: std::array::from_fn(|e| r[(e / 3, e % 3)]),
             trans: [j.origin.trans[0], j.origin.trans[1], j.origin.trans[2]],
+            at_origin: j.kind == JointKind::Revolute && j.origin.trans.iter().all(|&x| x == 0.0),
         }
     }
 }
@@ -315,10 +320,26 @@ fn full_rotate<T: Real>(r: &M3<T>, b: &M3<T>) -> M3<T> {
 /// `(R, p)` in its parent: with `A' = R A R^T` (likewise `B'`, `C'`) and
 /// `P = [p]x`, `[A' - B'P - (B'P)^T - P C' P,  B' + P C';  ., C']`.
 #[inline(always)]
-fn add_articulated_to_parent<T: Real>(r: &M3<T>, p: &V3<T>, i: &Articulated<T>, to: &mut Articulated<T>) {
+fn add_articulated_to_parent<T: Real>(
+    r: &M3<T>,
+    p: &V3<T>,
+    at_origin: bool,
+    i: &Articulated<T>,
+    to: &mut Articulated<T>,
+) {
     let a = sym_rotate(r, &i.a);
     let b = full_rotate(r, &i.b);
     let c = sym_rotate(r, &i.c);
+    if at_origin {
+        for e in 0..6 {
+            to.a[e] = to.a[e] + a[e];
+            to.c[e] = to.c[e] + c[e];
+        }
+        for e in 0..9 {
+            to.b[e] = to.b[e] + b[e];
+        }
+        return;
+    }
     // Row i of X P is (row i of X) x p; column j of P X is p x (column j).
     let brow = |i: usize| cross(&[b[3 * i], b[3 * i + 1], b[3 * i + 2]], p);
     let bp = [brow(0), brow(1), brow(2)];
@@ -537,18 +558,20 @@ fn cross_s<T: Real>(axis: &Axis, v: &V6<T>, x: T) -> V6<T> {
 
 /// A motion vector in parent coordinates to child coordinates.
 #[inline(always)]
-fn motion_to_child<T: Real>(r: &M3<T>, p: &V3<T>, m: &V6<T>) -> V6<T> {
+fn motion_to_child<T: Real>(r: &M3<T>, p: &V3<T>, at_origin: bool, m: &V6<T>) -> V6<T> {
     let w = [m[0], m[1], m[2]];
     let wc = mul_t(r, &w);
-    let l = mul_t(r, &sub3(&[m[3], m[4], m[5]], &cross(p, &w)));
+    let v = [m[3], m[4], m[5]];
+    let l = mul_t(r, &if at_origin { v } else { sub3(&v, &cross(p, &w)) });
     [wc[0], wc[1], wc[2], l[0], l[1], l[2]]
 }
 
 /// A force vector in child coordinates to parent coordinates.
 #[inline(always)]
-fn force_to_parent<T: Real>(r: &M3<T>, p: &V3<T>, f: &V6<T>) -> V6<T> {
+fn force_to_parent<T: Real>(r: &M3<T>, p: &V3<T>, at_origin: bool, f: &V6<T>) -> V6<T> {
     let fl = mul(r, &[f[3], f[4], f[5]]);
-    let n = add3(&mul(r, &[f[0], f[1], f[2]]), &cross(p, &fl));
+    let rn = mul(r, &[f[0], f[1], f[2]]);
+    let n = if at_origin { rn } else { add3(&rn, &cross(p, &fl)) };
     [n[0], n[1], n[2], fl[0], fl[1], fl[2]]
 }
 
@@ -639,7 +662,7 @@ pub(crate) fn aba<T: Real>(
             let vj = s_times(&ax, qd[i]);
             let v = match j.parent {
                 Some(pi) => {
-                    let vp = motion_to_child(r, p, &vel[pi]);
+                    let vp = motion_to_child(r, p, j.at_origin, &vel[pi]);
                     build(|e| vp[e] + vj[e])
                 }
                 None => vj,
@@ -685,8 +708,8 @@ pub(crate) fn aba<T: Real>(
                 let ic = articulated_mul(ia, &bias_acc[i]);
                 let pa: V6<T> = build(|e| bias[i][e] + ic[e] + ud[e] * u);
                 let (r, p) = (&rot[i], &trans[i]);
-                add_articulated_to_parent(r, p, ia, &mut head[pi]);
-                let fp = force_to_parent(r, p, &pa);
+                add_articulated_to_parent(r, p, j.at_origin, ia, &mut head[pi]);
+                let fp = force_to_parent(r, p, j.at_origin, &pa);
                 for e in 0..6 {
                     bias[pi][e] = bias[pi][e] + fp[e];
                 }
@@ -710,7 +733,7 @@ pub(crate) fn aba<T: Real>(
                 Some(pi) => acc[pi],
                 None => a0,
             };
-            let x = motion_to_child(&rot[i], &trans[i], &ap);
+            let x = motion_to_child(&rot[i], &trans[i], j.at_origin, &ap);
             let c = &bias_acc[i];
             let mut a: V6<T> = build(|e| x[e] + c[e]);
             let uu = &big_u[i];
