@@ -12,6 +12,11 @@ SCARA through ``pidsmc.paper_scenario()``) it times
 
 * **pidsmc**: one ``pidsmc.simulate(sc, "pid_smc", dt=...)`` run (median of
   three), nanoseconds per RK4 step;
+* **pidsmc batch**: ``pidsmc._core.run_batch`` of :data:`BATCH` samples
+  (each ``robot.mass[0]`` perturbed by up to 1.5 %, the core's checks of
+  every sample included) on one thread (``n_threads=1``; the general
+  path steps PID-SMC batches in SIMD lanes across samples), nanoseconds
+  per simulation-step (one RK4 step of one sample; median of three);
 * **Pinocchio from Python**: the alternative a user has without pidsmc, the
   same closed loop written here in numpy (PID-SMC, eqs 25-28, behind the
   filter, eqs 12-13; the DC motors in torque units, docs/model.md section
@@ -47,7 +52,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 import pidsmc
-from pidsmc import robots, scenarios
+from pidsmc import _core, robots, scenarios
 from pidsmc._core import ArmScenario, RobotModel
 from pidsmc.reproduce import grid_dt
 
@@ -59,6 +64,8 @@ ROBOTS = ("planar_2r", "scara", "puma560", "panda")
 IAE_RTOL = 1e-6
 #: The largest step considered, s (the SCARA's default).
 DT_CEILING = 1e-4
+#: Samples of the batch timing.
+BATCH = 16
 
 
 def _arr(params: dict[str, Any], path: str) -> F64:
@@ -208,6 +215,7 @@ class Row:
     dt: float
     steps: int
     pidsmc_ns: float
+    batch_ns: float
     pin_ns: float
     iae_pidsmc: F64
     iae_pin: F64
@@ -242,6 +250,14 @@ def bench(name: str, t_final: float, repeats: int) -> Row:
         r = pidsmc.simulate(sc, "pid_smc", dt=dt)
         times.append(time.process_time() - start)
     assert r is not None and r.status == "ok", (name, r)
+    m0 = float(np.asarray(params["robot.mass"], dtype=np.float64)[0])
+    col = (m0 * (1.0 + 0.001 * np.arange(BATCH))).tolist()
+    batch_times = []
+    for _ in range(repeats):
+        start = time.process_time()
+        out = _core.run_batch(sc, "pid_smc", ["robot.mass[0]"], [col], dt=dt, n_threads=1)
+        batch_times.append(time.process_time() - start)
+        assert all(st == "ok" for st in out["status"]), (name, out["status"])
     loop = PinocchioLoop(model, params, pidsmc.PidSmc().params())
     start = time.process_time()
     iae_pin = loop.run(dt)
@@ -252,6 +268,7 @@ def bench(name: str, t_final: float, repeats: int) -> Row:
         dt,
         steps,
         statistics.median(times) / steps * 1e9,
+        statistics.median(batch_times) / (steps * BATCH) * 1e9,
         pin_time / steps * 1e9,
         np.asarray(r.iae, dtype=np.float64),
         iae_pin,
@@ -284,14 +301,14 @@ def main(argv: list[str] | None = None) -> int:
         f"{platform.python_version()}, {platform.machine()}\n"
     )
     print(
-        "| robot | dof | dt (s) | steps | pidsmc ns/step | pinocchio-python ns/step | ratio "
-        "| IAE max rel. diff. |"
+        f"| robot | dof | dt (s) | steps | pidsmc ns/step | pidsmc batch of {BATCH}, 1 thread, "
+        "ns/sim-step | pinocchio-python ns/step | ratio (one run) | IAE max rel. diff. |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
             f"| {r.robot} | {r.dof} | {r.dt:g} | {r.steps} | {r.pidsmc_ns:.0f} | "
-            f"{r.pin_ns:.0f} | {r.pin_ns / r.pidsmc_ns:.0f} | {r.rel:.1e} |"
+            f"{r.batch_ns:.0f} | {r.pin_ns:.0f} | {r.pin_ns / r.pidsmc_ns:.0f} | {r.rel:.1e} |"
         )
     return 0
 

@@ -24,5 +24,10 @@ fn main() {
     let ov = Overrides::new(&sc, &["robot.mass[0]".into()], vec![col], samples).expect("overrides");
     let c = ControllerSpec::by_name(law).expect("a law");
     let rows = run_arm_batch(&sc, &c, &ov, 2.5e-5, false, None, 0, 0);
-    println!("{robot} {law} {} rows, first {:?} iae {:?}", rows.len(), rows[0].status, rows[0].metrics[0]);
+    println!(
+        "{robot} {law} {} rows, first {:?} iae {:?}",
+        rows.len(),
+        rows[0].status,
+        rows[0].metrics[0]
+    );
 }

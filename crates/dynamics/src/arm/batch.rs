@@ -4,8 +4,8 @@
 
 use rayon::prelude::*;
 
-use super::laws::ArmLaw;
 use super::lanes::simulate_lanes;
+use super::laws::ArmLaw;
 use super::run::{simulate_arm, ArmOutput};
 use super::scenario::ArmScenario;
 use crate::closed_loop::{SimOptions, Status};
@@ -217,7 +217,11 @@ mod tests {
         let q0: Vec<f64> = (0..n_samples)
             .map(|i| if i == 2 { 9999.9 } else { base.initial_q[3] })
             .collect();
-        let mut paths = vec!["robot.mass[3]".to_string(), "trajectory.phase[2]".into(), "initial.q[3]".into()];
+        let mut paths = vec![
+            "robot.mass[3]".to_string(),
+            "trajectory.phase[2]".into(),
+            "initial.q[3]".into(),
+        ];
         let qd0: Vec<f64> = (0..n_samples).map(|i| if i == 2 { 1e4 } else { 0.0 }).collect();
         paths.push("initial.qd[3]".into());
         let cols = vec![mass_col, phase.clone(), q0.clone(), qd0.clone()];

@@ -225,7 +225,9 @@ impl LaneNodes {
             .all(|(sc, _)| sc.trajectory == sc0.trajectory && sc.disturbance == sc0.disturbance);
         let z = || vec![Lanes::splat(0.0); n];
         Self {
-            per_lane: (0..if shared { 1 } else { group.len() }).map(|_| Nodes::new(n)).collect(),
+            per_lane: (0..if shared { 1 } else { group.len() })
+                .map(|_| Nodes::new(n))
+                .collect(),
             shared,
             r: std::array::from_fn(|_| [z(), z(), z()]),
             tau_d: [z(), z(), z()],
@@ -311,7 +313,9 @@ fn run_group(group: &[(&ArmScenario, &Setup)], opts: &SimOptions) -> Vec<Result<
         per_joint(&|m| &m.damping),
         per_joint(&|m| &m.torque_per_volt),
     ];
-    let u_max: Vec<Lanes> = (0..n).map(|i| lanes_of(group, |sc, _| sc.actuator.u_max[i])).collect();
+    let u_max: Vec<Lanes> = (0..n)
+        .map(|i| lanes_of(group, |sc, _| sc.actuator.u_max[i]))
+        .collect();
     let plants: Vec<Plant> = (0..s0.phases.len())
         .map(|p| Plant {
             bodies: (0..n)

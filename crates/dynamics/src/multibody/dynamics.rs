@@ -144,13 +144,22 @@ impl Model {
         qdd: &mut [f64],
     ) {
         self.check_len(&[q, qd, tau, qdd]);
-        assert_eq!(ws.dof(), self.dof(), "workspace for {} joints, model has {}", ws.dof(), self.dof());
+        assert_eq!(
+            ws.dof(),
+            self.dof(),
+            "workspace for {} joints, model has {}",
+            ws.dof(),
+            self.dof()
+        );
         // The kernel's form of the model, into the workspace (its buffers
         // keep their capacity: nothing allocated after the first call).
         ws.kin.refill(self);
         ws.bodies.clear();
-        ws.bodies
-            .extend(self.bodies.iter().map(|b| super::tree::RigidInertia::of(&b.inertia)));
+        ws.bodies.extend(
+            self.bodies
+                .iter()
+                .map(|b| super::tree::RigidInertia::of(&b.inertia)),
+        );
         super::tree::aba(&ws.kin, &ws.bodies, &mut ws.tree, q, qd, tau, armature, qdd);
     }
 }

@@ -73,17 +73,56 @@ pub(crate) struct JointKin {
     /// joint with a zero offset): the translation terms vanish and are
     /// skipped.
     at_origin: bool,
+    /// The structure of `R0`.
+    rot0: Rot0,
+}
+
+/// The constant rotation `R0` of a joint's placement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Rot0 {
+    /// `R0 = 1`.
+    Identity,
+    /// A rotation about `+e_k` with cosine and sine `(c, s)`: the entries
+    /// off its plane are exact zeros and ones (URDF `rpy` with one
+    /// non-zero angle, DH's `Rx(alpha)`), whatever rounding `c` and `s`
+    /// carry.
+    Axis(usize, f64, f64),
+    /// Any other.
+    General,
+}
+
+impl Rot0 {
+    fn of(r: &[f64; 9]) -> Self {
+        let at = |i: usize, j: usize| r[3 * i + j];
+        if (0..9).all(|e| r[e] == if e % 4 == 0 { 1.0 } else { 0.0 }) {
+            return Rot0::Identity;
+        }
+        for k in 0..3 {
+            let (a, b) = ((k + 1) % 3, (k + 2) % 3);
+            let off = [at(k, a), at(k, b), at(a, k), at(b, k)];
+            if at(k, k) == 1.0
+                && off.iter().all(|&x| x == 0.0)
+                && at(a, a) == at(b, b)
+                && at(a, b) == -at(b, a)
+            {
+                return Rot0::Axis(k, at(a, a), at(b, a));
+            }
+        }
+        Rot0::General
+    }
 }
 
 impl JointKin {
     fn of(j: &Joint) -> Self {
         let r = &j.origin.rot;
+        let rot = std::array::from_fn(|e| r[(e / 3, e % 3)]);
         Self {
             parent: j.parent,
             axis: Axis::of(j),
-            rot: std::array::from_fn(|e| r[(e / 3, e % 3)]),
+            rot,
             trans: [j.origin.trans[0], j.origin.trans[1], j.origin.trans[2]],
             at_origin: j.kind == JointKind::Revolute && j.origin.trans.iter().all(|&x| x == 0.0),
+            rot0: Rot0::of(&rot),
         }
     }
 }
@@ -153,13 +192,8 @@ impl<T: Real> RigidInertia<T> {
     where
         T: crate::real::Lane,
     {
-        let lanes: [RigidInertia<f64>; crate::real::LANES] = std::array::from_fn(|l| {
-            if l < T::WIDTH {
-                f(l)
-            } else {
-                f(0)
-            }
-        });
+        let lanes: [RigidInertia<f64>; crate::real::LANES] =
+            std::array::from_fn(|l| if l < T::WIDTH { f(l) } else { f(0) });
         Self {
             mass: T::from_lanes(|l| lanes[l].mass),
             h: build(|e| T::from_lanes(|l| lanes[l].h[e])),
@@ -180,6 +214,8 @@ pub(crate) struct Articulated<T> {
 #[derive(Debug, Clone)]
 pub(crate) struct TreeWork<T> {
     rot: Vec<M3<T>>,
+    /// `(sin q, cos q)` of the coordinate-axis revolute joints.
+    sc: Vec<[T; 2]>,
     trans: Vec<V3<T>>,
     v: Vec<V6<T>>,
     c: Vec<V6<T>>,
@@ -202,6 +238,7 @@ impl<T: Real> TreeWork<T> {
         };
         Self {
             rot: vec![[z; 9]; n],
+            sc: vec![[z; 2]; n],
             trans: vec![[z; 3]; n],
             v: vec![[z; 6]; n],
             c: vec![[z; 6]; n],
@@ -309,27 +346,124 @@ fn full_rotate<T: Real>(r: &M3<T>, b: &M3<T>) -> M3<T> {
     let mut out = [k::<T>(0.0); 9];
     for i in 0..3 {
         for j in 0..3 {
-            out[3 * i + j] =
-                t[3 * i] * r[3 * j] + t[3 * i + 1] * r[3 * j + 1] + t[3 * i + 2] * r[3 * j + 2];
+            out[3 * i + j] = t[3 * i] * r[3 * j] + t[3 * i + 1] * r[3 * j + 1] + t[3 * i + 2] * r[3 * j + 2];
         }
     }
     out
 }
 
-/// `X^T I X` of an articulated inertia given in a child frame placed at
-/// `(R, p)` in its parent: with `A' = R A R^T` (likewise `B'`, `C'`) and
-/// `P = [p]x`, `[A' - B'P - (B'P)^T - P C' P,  B' + P C';  ., C']`.
+/// The index of entry `(i, j)` in a symmetric matrix's storage.
+#[inline(always)]
+const fn sidx(i: usize, j: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    match (i, j) {
+        (0, 0) => 0,
+        (0, 1) => 1,
+        (0, 2) => 2,
+        (1, 1) => 3,
+        (1, 2) => 4,
+        _ => 5,
+    }
+}
+
+/// `Q S Q^T` for `Q` the rotation about `e_K` with cosine `c`, sine `s`
+/// (only the plane `(a, b) = (K + 1, K + 2)` mixes: 18 multiplications
+/// instead of 45).
+#[inline(always)]
+fn axis_rotate_sym<T: Real, const K: usize>(c: T, s: T, m: &S3<T>) -> S3<T> {
+    let (a, b) = ((K + 1) % 3, (K + 2) % 3);
+    let g = |i: usize, j: usize| m[sidx(i, j)];
+    let mut out = *m;
+    out[sidx(K, a)] = c * g(K, a) - s * g(K, b);
+    out[sidx(K, b)] = s * g(K, a) + c * g(K, b);
+    // Rows a, b of Q S, then columns a, b of (Q S) Q^T.
+    let taa = c * g(a, a) - s * g(a, b);
+    let tab = c * g(a, b) - s * g(b, b);
+    let tba = s * g(a, a) + c * g(a, b);
+    let tbb = s * g(a, b) + c * g(b, b);
+    out[sidx(a, a)] = c * taa - s * tab;
+    out[sidx(a, b)] = s * taa + c * tab;
+    out[sidx(b, b)] = s * tba + c * tbb;
+    out
+}
+
+/// `Q M Q^T` for a full `M` (as [`axis_rotate_sym`]).
+#[inline(always)]
+fn axis_rotate_full<T: Real, const K: usize>(c: T, s: T, m: &M3<T>) -> M3<T> {
+    let (a, b) = ((K + 1) % 3, (K + 2) % 3);
+    let mut m1 = *m;
+    for j in 0..3 {
+        m1[3 * a + j] = c * m[3 * a + j] - s * m[3 * b + j];
+        m1[3 * b + j] = s * m[3 * a + j] + c * m[3 * b + j];
+    }
+    let mut out = m1;
+    for i in 0..3 {
+        out[3 * i + a] = c * m1[3 * i + a] - s * m1[3 * i + b];
+        out[3 * i + b] = s * m1[3 * i + a] + c * m1[3 * i + b];
+    }
+    out
+}
+
+/// The blocks of an articulated inertia rotated about `e_k`.
+#[inline(always)]
+fn axis_rotate<T: Real>(k: usize, c: T, s: T, i: &Articulated<T>) -> Articulated<T> {
+    match k {
+        0 => Articulated {
+            a: axis_rotate_sym::<T, 0>(c, s, &i.a),
+            b: axis_rotate_full::<T, 0>(c, s, &i.b),
+            c: axis_rotate_sym::<T, 0>(c, s, &i.c),
+        },
+        1 => Articulated {
+            a: axis_rotate_sym::<T, 1>(c, s, &i.a),
+            b: axis_rotate_full::<T, 1>(c, s, &i.b),
+            c: axis_rotate_sym::<T, 1>(c, s, &i.c),
+        },
+        _ => Articulated {
+            a: axis_rotate_sym::<T, 2>(c, s, &i.a),
+            b: axis_rotate_full::<T, 2>(c, s, &i.b),
+            c: axis_rotate_sym::<T, 2>(c, s, &i.c),
+        },
+    }
+}
+
+/// The blocks `R A R^T`, `R B R^T`, `R C R^T` of an articulated inertia
+/// for a joint's `R = R0 Rj(q)`: when the joint turns about a coordinate
+/// axis and `R0` is the identity or a rotation about a coordinate axis, in
+/// two cheap stages (`Rj`, then `R0`), else by the full `R`.
+#[inline(always)]
+fn rotate_articulated<T: Real>(
+    axis: &Axis,
+    j: &JointKin,
+    r: &M3<T>,
+    sc: &[T; 2],
+    i: &Articulated<T>,
+) -> Articulated<T> {
+    match (*axis, j.rot0) {
+        (Axis::RevUnit(k), Rot0::Identity) => axis_rotate(k, sc[1], sc[0], i),
+        (Axis::RevUnit(k), Rot0::Axis(k0, c0, s0)) => {
+            let x = axis_rotate(k, sc[1], sc[0], i);
+            axis_rotate(k0, T::splat(c0), T::splat(s0), &x)
+        }
+        _ => Articulated {
+            a: sym_rotate(r, &i.a),
+            b: full_rotate(r, &i.b),
+            c: sym_rotate(r, &i.c),
+        },
+    }
+}
+
+/// Adds `X^T I X` of an articulated inertia given in a child frame placed
+/// at `(R, p)` in its parent to `to`: with the rotated blocks `A' = R A
+/// R^T` (likewise `B'`, `C'`, [`rotate_articulated`]) and `P = [p]x`,
+/// `[A' - B'P - (B'P)^T - P C' P,  B' + P C';  ., C']`.
 #[inline(always)]
 fn add_articulated_to_parent<T: Real>(
-    r: &M3<T>,
     p: &V3<T>,
     at_origin: bool,
-    i: &Articulated<T>,
+    rotated: &Articulated<T>,
     to: &mut Articulated<T>,
 ) {
-    let a = sym_rotate(r, &i.a);
-    let b = full_rotate(r, &i.b);
-    let c = sym_rotate(r, &i.c);
+    let (a, b, c) = (&rotated.a, &rotated.b, &rotated.c);
     if at_origin {
         for e in 0..6 {
             to.a[e] = to.a[e] + a[e];
@@ -343,9 +477,9 @@ fn add_articulated_to_parent<T: Real>(
     // Row i of X P is (row i of X) x p; column j of P X is p x (column j).
     let brow = |i: usize| cross(&[b[3 * i], b[3 * i + 1], b[3 * i + 2]], p);
     let bp = [brow(0), brow(1), brow(2)];
-    let pcol = |j: usize| cross(p, &sym_col(&c, j));
+    let pcol = |j: usize| cross(p, &sym_col(c, j));
     let pc = [pcol(0), pcol(1), pcol(2)]; // columns of P C'
-    // (P C') P: row i is (row i of P C') x p; symmetric, upper triangle.
+                                          // (P C') P: row i is (row i of P C') x p; symmetric, upper triangle.
     let pc_row = |i: usize| [pc[0][i], pc[1][i], pc[2][i]];
     let pcp = [cross(&pc_row(0), p), cross(&pc_row(1), p), cross(&pc_row(2), p)];
     let aa = [
@@ -395,12 +529,13 @@ fn articulated_mul<T: Real>(i: &Articulated<T>, m: &V6<T>) -> V6<T> {
 
 /// `R0 Rj(q)` and the translation of a joint at `q`, into `rot`, `trans`.
 #[inline(always)]
-fn joint_pose<T: Real>(axis: &Axis, j: &JointKin, q: T, rot: &mut M3<T>, trans: &mut V3<T>) {
+fn joint_pose<T: Real>(axis: &Axis, j: &JointKin, q: T, rot: &mut M3<T>, trans: &mut V3<T>, sc: &mut [T; 2]) {
     let r0: M3<T> = build(|e| T::splat(j.rot[e]));
     let p0: V3<T> = build(|e| T::splat(j.trans[e]));
     match *axis {
         Axis::RevUnit(axis) => {
             let (s, c) = q.sin_cos();
+            *sc = [s, c];
             // The two columns of R0 the rotation mixes: (a, b) -> (a c + b s,
             // b c - a s), the third kept.
             let (ia, ib) = ((axis + 1) % 3, (axis + 2) % 3);
@@ -437,7 +572,8 @@ fn joint_pose<T: Real>(axis: &Axis, j: &JointKin, q: T, rot: &mut M3<T>, trans: 
             }
             for i in 0..3 {
                 for j2 in 0..3 {
-                    rot[3 * i + j2] = r0[3 * i] * rj[j2] + r0[3 * i + 1] * rj[3 + j2] + r0[3 * i + 2] * rj[6 + j2];
+                    rot[3 * i + j2] =
+                        r0[3 * i] * rj[j2] + r0[3 * i + 1] * rj[3 + j2] + r0[3 * i + 2] * rj[6 + j2];
                 }
             }
             *trans = p0;
@@ -580,7 +716,10 @@ fn force_to_parent<T: Real>(r: &M3<T>, p: &V3<T>, at_origin: bool, f: &V6<T>) ->
 fn bias_force<T: Real>(b: &RigidInertia<T>, v: &V6<T>) -> V6<T> {
     let (w, vl) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
     let n = add3(&sym_mul(&b.ibar, &w), &cross(&b.h, &vl));
-    let f = sub3(&[vl[0] * b.mass, vl[1] * b.mass, vl[2] * b.mass], &cross(&b.h, &w));
+    let f = sub3(
+        &[vl[0] * b.mass, vl[1] * b.mass, vl[2] * b.mass],
+        &cross(&b.h, &w),
+    );
     let top = add3(&cross(&w, &n), &cross(&vl, &f));
     let bot = cross(&w, &f);
     [top[0], top[1], top[2], bot[0], bot[1], bot[2]]
@@ -640,6 +779,7 @@ pub(crate) fn aba<T: Real>(
     let armature = armature.map(|x| &x[..n]);
     let TreeWork {
         rot,
+        sc,
         trans,
         v: vel,
         c: bias_acc,
@@ -651,13 +791,14 @@ pub(crate) fn aba<T: Real>(
         a: acc,
     } = ws;
     let (rot, trans, vel, bias_acc) = (&mut rot[..n], &mut trans[..n], &mut vel[..n], &mut bias_acc[..n]);
+    let sc = &mut sc[..n];
     let (art, bias, big_u) = (&mut art[..n], &mut bias[..n], &mut big_u[..n]);
     let (big_d, small_u, acc) = (&mut big_d[..n], &mut small_u[..n], &mut acc[..n]);
     // Forward: placements, velocities, c_i, I^A_i = I_i, p^A_i.
     for i in 0..n {
         let j = &joints[i];
         by_axis!(j.axis, |ax| {
-            joint_pose(&ax, j, q[i], &mut rot[i], &mut trans[i]);
+            joint_pose(&ax, j, q[i], &mut rot[i], &mut trans[i], &mut sc[i]);
             let (r, p) = (&rot[i], &trans[i]);
             let vj = s_times(&ax, qd[i]);
             let v = match j.parent {
@@ -708,7 +849,8 @@ pub(crate) fn aba<T: Real>(
                 let ic = articulated_mul(ia, &bias_acc[i]);
                 let pa: V6<T> = build(|e| bias[i][e] + ic[e] + ud[e] * u);
                 let (r, p) = (&rot[i], &trans[i]);
-                add_articulated_to_parent(r, p, j.at_origin, ia, &mut head[pi]);
+                let rotated = rotate_articulated(&ax, j, r, &sc[i], ia);
+                add_articulated_to_parent(p, j.at_origin, &rotated, &mut head[pi]);
                 let fp = force_to_parent(r, p, j.at_origin, &pa);
                 for e in 0..6 {
                     bias[pi][e] = bias[pi][e] + fp[e];
