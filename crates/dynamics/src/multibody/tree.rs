@@ -22,6 +22,10 @@
 //!   [`crate::trig::sin_cos`] (so the bits do not depend on the platform's
 //!   libm), and nothing is allocated: the buffers live in [`TreeWork`].
 
+// Spatial blocks indexed side by side (rows, columns, lanes of several
+// arrays) read best as `for e in 0..n`.
+#![allow(clippy::needless_range_loop)]
+
 use super::model::{Joint, JointKind, Model};
 use crate::real::{build, Real};
 
