@@ -19,7 +19,7 @@ import pinocchio as pin
 import pytest
 
 import pidsmc
-from pidsmc import robots, scenarios
+from pidsmc import _core, robots, scenarios
 from pidsmc._core import ArmScenario
 from pidsmc.errors import ParameterError, ShapeError, StepSizeError
 
@@ -271,3 +271,15 @@ def test_iosmc_takes_one_adaptation_gain_per_parameter_of_the_tree() -> None:
     assert pidsmc.simulate(sc, c, dt=2e-5).status == "ok"
     with pytest.raises(ShapeError, match="adaptation_gain"):
         pidsmc.simulate(sc, pidsmc.Iosmc(adaptation_gain=np.linspace(0.5, 1.5, 9)), dt=2e-5)
+
+
+def test_per_joint_gains_in_a_batch_equal_lone_runs_bit_for_bit() -> None:
+    # PID-SMC batches on a tree run four samples per SIMD lane group; the
+    # per-joint gains are the same there as in a lone run.
+    sc = _arm("panda", t_final=0.05)
+    c = pidsmc.PidSmc(kd1=np.linspace(40.0, 60.0, 7), kp=np.linspace(45.0, 55.0, 7))
+    masses = np.linspace(0.9, 1.1, 6)
+    res = _core.run_batch(sc, c, ["robot.mass[3]"], [masses], dt=5e-5, n_threads=1)
+    for i, m in enumerate(masses):
+        alone = pidsmc.simulate(sc.with_params({"robot.mass[3]": m}), c, dt=5e-5)
+        assert res["iae"][i].tobytes() == alone.iae.tobytes(), i
