@@ -33,6 +33,8 @@ __all__ = [
     "Smc",
     "__version__",
     "_controller_from_json",
+    "_force_simd",
+    "_simd_levels",
     "max_stable_dt",
     "max_threads",
     "paper_scenario",
@@ -42,6 +44,7 @@ __all__ = [
     "robot_library",
     "robot_names",
     "run_batch",
+    "simd_level",
     "simulate",
     "validate_batch",
 ]
@@ -264,6 +267,9 @@ def validate_batch(
     n_threads: int | None = None,
 ) -> None: ...
 def max_threads() -> int: ...
+def simd_level() -> str: ...
+def _simd_levels() -> list[str]: ...
+def _force_simd(level: str) -> str: ...
 def _controller_from_json(text: str) -> _Controller: ...
 
 @final

@@ -49,10 +49,35 @@ pub fn rk4_step<S: RkState, A>(mut f: impl FnMut(f64, &S) -> (S, A), t: f64, x: 
 /// depend on time only can be evaluated once per node.
 #[inline]
 pub fn rk4_step_nodes<S: RkState, A>(mut f: impl FnMut(usize, &S) -> (S, A), x: &S, h: f64) -> (S, A) {
-    let (k1, out) = f(0, x);
-    let (k2, _) = f(1, &x.add_scaled(0.5 * h, &k1));
-    let (k3, _) = f(1, &x.add_scaled(0.5 * h, &k2));
-    let (k4, _) = f(2, &x.add_scaled(h, &k3));
+    rk4_step_stages(&mut f, x, h)
+}
+
+/// The right-hand side of [`rk4_step_stages`]: the derivative (and an
+/// output) at a node index and a state. Every `FnMut(usize, &S) -> (S, A)`
+/// is one; a type of its own can mark [`Stages::at`]
+/// `#[inline(always)]`, which a closure cannot (the lane kernel needs
+/// that: a call out of it would run baseline code, see `crate::simd`).
+pub trait Stages<S, A> {
+    /// `(dx/dt, output)` at node `node` and state `x`.
+    fn at(&mut self, node: usize, x: &S) -> (S, A);
+}
+
+impl<S, A, F: FnMut(usize, &S) -> (S, A)> Stages<S, A> for F {
+    #[inline(always)]
+    fn at(&mut self, node: usize, x: &S) -> (S, A) {
+        self(node, x)
+    }
+}
+
+/// [`rk4_step_nodes`] over a [`Stages`] (the same operations).
+// Always inlined, so that the stages of the lane kernel are compiled for
+// each instruction set of `crate::simd`.
+#[inline(always)]
+pub fn rk4_step_stages<S: RkState, A>(f: &mut impl Stages<S, A>, x: &S, h: f64) -> (S, A) {
+    let (k1, out) = f.at(0, x);
+    let (k2, _) = f.at(1, &x.add_scaled(0.5 * h, &k1));
+    let (k3, _) = f.at(1, &x.add_scaled(0.5 * h, &k2));
+    let (k4, _) = f.at(2, &x.add_scaled(h, &k3));
     let sum = k1.add_scaled(2.0, &k2).add_scaled(2.0, &k3).add_scaled(1.0, &k4);
     (x.add_scaled(h / 6.0, &sum), out)
 }

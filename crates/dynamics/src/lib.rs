@@ -21,6 +21,7 @@
 //! | [`arm`] | the closed loop and the four laws on any manipulator | Fig. 1, eqs 2-5, 25-28 |
 //! | [`multibody`] | any fixed-base tree: URDF, DH, model library, RNEA/CRBA/ABA, `C`, regressor | eq 1, eq 7 |
 //! | [`real`] | the scalar of the step kernels: `f64` or several samples in SIMD lanes | - |
+//! | [`simd`] | the instruction set of the lane kernel, chosen at run time | - |
 //! | [`trig`] | `sin_cos` of the kernels, generic over [`real::Real`], libm-independent | - |
 //!
 //! Vocabulary: `q`, `qd`, `qdd` joint position, velocity, acceleration;
@@ -47,6 +48,7 @@ pub mod real;
 pub mod robot;
 pub mod scenario;
 pub mod signals;
+pub mod simd;
 pub mod stability;
 pub mod sweep;
 pub mod trajectory;

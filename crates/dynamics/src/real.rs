@@ -235,15 +235,15 @@ pub trait Lane: Real {
 
 impl Lane for f64 {
     const WIDTH: usize = 1;
-    #[inline]
+    #[inline(always)]
     fn lane(&self, _i: usize) -> f64 {
         *self
     }
-    #[inline]
+    #[inline(always)]
     fn set_lane(&mut self, _i: usize, v: f64) {
         *self = v;
     }
-    #[inline]
+    #[inline(always)]
     fn from_lanes(mut f: impl FnMut(usize) -> f64) -> Self {
         f(0)
     }
@@ -251,15 +251,15 @@ impl Lane for f64 {
 
 impl Lane for Lanes {
     const WIDTH: usize = LANES;
-    #[inline]
+    #[inline(always)]
     fn lane(&self, i: usize) -> f64 {
         self.0[i]
     }
-    #[inline]
+    #[inline(always)]
     fn set_lane(&mut self, i: usize, v: f64) {
         self.0[i] = v;
     }
-    #[inline]
+    #[inline(always)]
     fn from_lanes(f: impl FnMut(usize) -> f64) -> Self {
         Self::from_fn(f)
     }
@@ -277,7 +277,7 @@ pub fn build<T: Real, const N: usize>(mut f: impl FnMut(usize) -> T) -> [T; N] {
 }
 
 /// `[a0 op b0, a1 op b1, a2 op b2]`.
-#[inline]
+#[inline(always)]
 pub fn zip3<T: Real>(a: [T; 3], b: [T; 3], f: impl Fn(T, T) -> T) -> [T; 3] {
     [f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2])]
 }

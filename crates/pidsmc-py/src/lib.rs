@@ -40,6 +40,44 @@ fn standard_rule(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
     Ok(d)
 }
 
+/// The instruction set the core's batch kernel runs on: `"baseline"`
+/// (SSE2 on x86-64) or `"v3"` (x86-64-v3: AVX2, FMA), chosen once at the
+/// first run (the best the CPU has, or `PIDSMC_SIMD`), unless forced. The
+/// level never changes a result.
+#[pyfunction]
+fn simd_level() -> &'static str {
+    dynamics::simd::active().as_str()
+}
+
+/// The SIMD levels this CPU can run (`"baseline"` first).
+#[pyfunction]
+fn _simd_levels() -> Vec<&'static str> {
+    dynamics::simd::Level::ALL
+        .iter()
+        .filter(|l| **l != dynamics::simd::Level::Auto && l.available())
+        .map(|l| l.as_str())
+        .collect()
+}
+
+/// Force the batch kernel's SIMD level process-wide (`"auto"`,
+/// `"baseline"`, `"v3"`), for tests and benchmarks; returns the level now
+/// active. Raises `ValueError` for an unknown name or a level this CPU
+/// lacks (the active level is kept).
+#[pyfunction]
+fn _force_simd(level: &str) -> PyResult<&'static str> {
+    use dynamics::simd::{force, Level};
+    let Some(l) = Level::parse(level) else {
+        let names: Vec<&str> = Level::ALL.iter().map(|l| l.as_str()).collect();
+        return Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "unknown SIMD level '{level}'; known levels: {}",
+            names.join(", ")
+        )));
+    };
+    force(l)
+        .map(|l| l.as_str())
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
+}
+
 /// The extension module `pidsmc._core`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -64,6 +102,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(batch::validate_batch, m)?)?;
     m.add_function(wrap_pyfunction!(controllers::_controller_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(batch::max_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(simd_level, m)?)?;
+    m.add_function(wrap_pyfunction!(_simd_levels, m)?)?;
+    m.add_function(wrap_pyfunction!(_force_simd, m)?)?;
     m.add("MAX_STEPS", dynamics::scenario::MAX_STEPS)?;
     m.add("STANDARD_RULE", standard_rule(m.py())?)?;
     m.add("GRID_TOLERANCE", dynamics::scenario::GRID_TOLERANCE)?;

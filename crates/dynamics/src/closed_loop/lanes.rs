@@ -7,7 +7,7 @@
 //! ([`PlantCoefficients::acceleration_at`], the laws' `law_of`:
 //! [`PidSmc::law_of`], [`Ctc::law_of`], [`Smc::law_of`],
 //! [`Iosmc::law_of`], which the general path's `Law::control` calls too)
-//! through the same [`rk4_step_nodes`], and its right-hand side is the
+//! through the same RK4 ([`crate::integrator::rk4_step_stages`]), and its right-hand side is the
 //! ideal branch of `Loop::rhs` (filtered or direct, as the law's `lpf`
 //! says) operation for operation, so its results are bit-identical to
 //! running each sample alone (tested in
@@ -19,11 +19,12 @@ use super::run::Run;
 use super::types::{exceeds, State, RUNAWAY_Q, RUNAWAY_QD};
 use crate::controllers::model::NominalModel;
 use crate::controllers::{ControllerSpec, Ctc, CtrlState, Iosmc, PidSmc, Smc};
-use crate::integrator::{rk4_step_nodes, RkState};
+use crate::integrator::{rk4_step_stages, RkState, Stages};
 use crate::metrics::BoundaryMetrics;
 use crate::plant::PlantCoefficients;
 use crate::real::{build, zip3, Lane, Real, LANES};
 use crate::signals::Nodes;
+use crate::simd::Arch;
 use crate::trajectory::RefSample;
 use crate::V3;
 
@@ -292,6 +293,8 @@ pub(super) struct LaneGroup<T, L, const NC: usize> {
     x: LaneState<T, NC>,
     dt: f64,
     n_steps: usize,
+    /// The instruction set of the group's steps, chosen when it is made.
+    arch: Arch,
 }
 
 /// Whether two runs of the kernel of one lockstep group can share lanes:
@@ -304,17 +307,55 @@ pub(super) fn compatible(a: &Run<'_>, b: &Run<'_>) -> bool {
 pub(super) trait GroupStep {
     /// Whether a run of the group is still going.
     fn running(&self) -> bool;
-    /// Step `n` of every live lane; a lane that diverges or finishes is
-    /// handed back to its run.
-    fn step_runs(&mut self, n: usize, nodes: &Nodes, runs: &mut [Run<'_>]);
+    /// Steps `n0..n0 + nodes.len()` (`nodes[k]` the nodes of step
+    /// `n0 + k`) of every live lane, until none is left; a lane that
+    /// diverges or finishes is handed back to its run. Returns whether a
+    /// lane was live at the first step.
+    fn step_block(&mut self, n0: usize, nodes: &[Nodes], runs: &mut [Run<'_>]) -> bool;
 }
 
 impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> GroupStep for LaneGroup<T, L, NC> {
     fn running(&self) -> bool {
         self.done.iter().any(|d| !d)
     }
-    fn step_runs(&mut self, n: usize, nodes: &Nodes, runs: &mut [Run<'_>]) {
-        self.step(n, nodes, |i, end| runs[i].end(end));
+    fn step_block(&mut self, n0: usize, nodes: &[Nodes], runs: &mut [Run<'_>]) -> bool {
+        if !self.running() {
+            return false;
+        }
+        // One dispatch per block: the whole block's steps compiled for the
+        // group's instruction set (`StepBlock::with_simd` inlines them).
+        self.arch.dispatch(StepBlock {
+            group: self,
+            n0,
+            nodes,
+            runs,
+        });
+        true
+    }
+}
+
+/// [`GroupStep::step_block`]'s work, as the operation that
+/// [`Arch::dispatch`] compiles for each instruction set.
+struct StepBlock<'g, 'n, 'r, 's, G> {
+    group: &'g mut G,
+    n0: usize,
+    nodes: &'n [Nodes],
+    runs: &'r mut [Run<'s>],
+}
+
+impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> pulp::WithSimd
+    for StepBlock<'_, '_, '_, '_, LaneGroup<T, L, NC>>
+{
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let runs = self.runs;
+        for (k, nodes) in self.nodes.iter().enumerate() {
+            self.group.step(self.n0 + k, nodes, |i, end| runs[i].end(end));
+            if !self.group.running() {
+                break;
+            }
+        }
     }
 }
 
@@ -368,29 +409,25 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
             x: LaneState::gather(&width.iter().map(|&r| &runs[r].x).collect::<Vec<_>>()),
             dt: first.dt,
             n_steps: first.n_steps,
+            arch: Arch::active(),
         }
     }
 
     /// Step `n` of every live lane; a lane that diverges or finishes is
     /// handed to `end` with the index of its run.
-    #[inline]
+    // Always inlined: into `StepBlock::with_simd`, so it is compiled for
+    // each instruction set.
+    #[inline(always)]
     pub(super) fn step(&mut self, n: usize, nodes: &Nodes, mut end: impl FnMut(usize, LaneEnd)) {
         self.phases.advance(n);
-        let (x_next, (e, u_app)) = rk4_step_nodes(
-            |node, xs: &LaneState<T, NC>| {
-                kernel_rhs(
-                    &self.phases.current,
-                    &self.law,
-                    self.gamma,
-                    self.scale,
-                    xs,
-                    &nodes.r[node],
-                    nodes.tau_d[node],
-                )
-            },
-            &self.x,
-            self.dt,
-        );
+        let mut rhs = GroupRhs {
+            plant: &self.phases.current,
+            law: &self.law,
+            gamma: self.gamma,
+            scale: self.scale,
+            nodes,
+        };
+        let (x_next, (e, u_app)) = rk4_step_stages(&mut rhs, &self.x, self.dt);
         self.x = x_next;
         let runaway = self.x.runaway_lanes();
         let steps = n + 1;
@@ -419,6 +456,34 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
                 }
             }
         }
+    }
+}
+
+/// [`kernel_rhs`] of a lane group at a step, as RK4's [`Stages`]: a type,
+/// not a closure, so that its `at` is always inlined (into the group's
+/// dispatched block, `StepBlock`).
+struct GroupRhs<'a, T, L> {
+    plant: &'a PlantCoefficients<T>,
+    law: &'a L,
+    gamma: Option<[T; 3]>,
+    scale: T,
+    nodes: &'a Nodes,
+}
+
+impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> Stages<LaneState<T, NC>, ([T; 3], [T; 3])>
+    for GroupRhs<'_, T, L>
+{
+    #[inline(always)]
+    fn at(&mut self, node: usize, x: &LaneState<T, NC>) -> (LaneState<T, NC>, ([T; 3], [T; 3])) {
+        kernel_rhs(
+            self.plant,
+            self.law,
+            self.gamma,
+            self.scale,
+            x,
+            &self.nodes.r[node],
+            self.nodes.tau_d[node],
+        )
     }
 }
 

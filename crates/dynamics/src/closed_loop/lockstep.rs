@@ -1,7 +1,7 @@
 //! Lockstep: every run of a group stepped together with one generator of
 //! the time signals, the runs of [`Kernel::Lanes`] in the generic kernel.
 
-use super::lanes::{compatible, group, GroupStep};
+use super::lanes::{compatible, group};
 use super::run::Run;
 use super::types::SimOptions;
 use crate::controllers::ControllerSpec;
@@ -65,17 +65,14 @@ impl Kernel {
     }
 }
 
-/// Step `n` of `g` if any run of it is still going; returns whether one was.
-// One dynamic call per group and step (a group's step is hundreds of ns):
-// it lets each law keep its own state size.
-#[inline]
-fn step_group(g: &mut dyn GroupStep, n: usize, nodes: &Nodes, runs: &mut [Run<'_>]) -> bool {
-    if !g.running() {
-        return false;
-    }
-    g.step_runs(n, nodes, runs);
-    true
-}
+/// Steps per block of the lockstep loop: the signals of a block are
+/// generated first, then each lane group steps the whole block in one
+/// call (one SIMD dispatch, `GroupStep::step_block`). It divides
+/// [`INTERRUPT_EVERY`]; 64 steps of nodes (18 KB) stay in L1.
+const BLOCK: usize = 64;
+
+/// Steps between two polls of the interrupt callback.
+const INTERRUPT_EVERY: usize = 8192;
 
 /// Step every run in `runs` to its end, in lockstep, with the signals of
 /// one shared generator (the runs' [`SignalKey`](super::run::SignalKey)s must be equal). A run
@@ -103,24 +100,32 @@ pub(crate) fn run_lockstep(
             groups.push(group(runs, chunk));
         }
     }
-    for n in 0..n_steps {
-        let nodes = signals.step(n);
+    let mut block: Vec<Nodes> = Vec::with_capacity(BLOCK.min(n_steps));
+    let mut n0 = 0;
+    while n0 < n_steps {
+        let n1 = (n0 + BLOCK).min(n_steps);
+        block.clear();
+        block.extend((n0..n1).map(|n| signals.step(n)));
         let mut any = false;
         for g in groups.iter_mut() {
-            any |= step_group(g.as_mut(), n, &nodes, runs);
+            any |= g.step_block(n0, &block, runs);
         }
-        for (run, _) in runs
-            .iter_mut()
-            .zip(&in_kernel)
-            .filter(|(r, &k)| !k && r.running())
-        {
-            run.step(n, &nodes);
-            any = true;
+        // The other runs step one by one (each is independent of the
+        // groups, so the order within a block does not matter).
+        for (run, _) in runs.iter_mut().zip(&in_kernel).filter(|(_, &k)| !k) {
+            for (n, nodes) in (n0..n1).zip(&block) {
+                if !run.running() {
+                    break;
+                }
+                run.step(n, nodes);
+                any = true;
+            }
         }
         if !any {
             break;
         }
-        if (n + 1) % 8192 == 0 {
+        n0 = n1;
+        if n1 % INTERRUPT_EVERY == 0 {
             if let Some(stop) = interrupt {
                 if stop() {
                     return Err(Error::Interrupted);
@@ -200,6 +205,68 @@ mod tests {
             assert_eq!(bits(&a), bits(&b), "{name} dt = {dt}");
             assert!(a.recording.is_none() && b.recording.is_some());
         }
+    }
+
+    /// Every law in the kernel, on every SIMD level this CPU has: the lane
+    /// groups of a batch (two full groups and a partial one, an event
+    /// inside the horizon, a sample that diverges under PID-SMC, a
+    /// horizon that is not a whole number of blocks) give the same
+    /// status, metrics and final state bit for bit as on the baseline, and
+    /// as each sample run alone on any level.
+    #[test]
+    fn every_simd_level_gives_the_same_bits() {
+        use crate::simd::{self, Level};
+        use crate::sweep::Overrides;
+        let _forcing = simd::tests::FORCING.lock().unwrap_or_else(|e| e.into_inner());
+        let before = simd::active();
+        let mut base = Scenario::paper();
+        base.t_final = 0.4;
+        let n = 10;
+        let paths = ["robot.mass[2]".to_string(), "events.time[0]".to_string()];
+        let mut m3: Vec<f64> = (0..n).map(|i| 0.3 + 0.03 * i as f64).collect();
+        m3[3] = 1e-3; // too light for dt = 5e-4: PID-SMC diverges
+        let ov = Overrides::new(&base, &paths, vec![m3, vec![0.2; n]], n).unwrap();
+        let scs: Vec<Scenario> = (0..n).map(|i| ov.scenario(&base, i).unwrap()).collect();
+        let mut opts = SimOptions::new(5e-4);
+        opts.check_stability = false;
+        let levels: Vec<Level> = [Level::Baseline, Level::V3]
+            .into_iter()
+            .filter(|l| l.available())
+            .collect();
+        type Out = (Status, usize, Vec<u64>);
+        let out = |o: SimOutput| -> Out { (o.status, o.steps, bits(&o)) };
+        for (name, c) in crate::controllers::kernel_laws() {
+            let batch = |level: Level| -> Vec<Out> {
+                simd::force(level).unwrap();
+                let mut runs: Vec<Run<'_>> = scs
+                    .iter()
+                    .map(|sc| {
+                        let n_steps = super::super::checked_steps(sc, &c, &opts).unwrap();
+                        Run::new(sc, &c, &opts, n_steps).unwrap()
+                    })
+                    .collect();
+                assert!(runs.iter().all(|r| r.kernel == Kernel::Lanes), "{name}");
+                let mut signals = runs[0].signals(&scs[0]);
+                run_lockstep(&mut runs, &mut signals, None).unwrap();
+                runs.into_iter().map(|r| out(r.output())).collect()
+            };
+            let alone = |level: Level| -> Vec<Out> {
+                simd::force(level).unwrap();
+                scs.iter()
+                    .map(|sc| out(simulate(sc, &c, &opts).unwrap()))
+                    .collect()
+            };
+            let want = batch(Level::Baseline);
+            assert_eq!(want[0].0, Status::Ok, "{name}");
+            if name == "pid_smc" {
+                assert_eq!(want[3].0, Status::Diverged, "{name}");
+            }
+            for &level in &levels {
+                assert_eq!(batch(level), want, "{name} batch on {level}");
+                assert_eq!(alone(level), want, "{name} alone on {level}");
+            }
+        }
+        simd::force(before).unwrap();
     }
 
     #[test]

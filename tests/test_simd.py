@@ -1,0 +1,72 @@
+"""The core's runtime SIMD dispatch: the level it names, forcing a level,
+and the rule that the level never changes a result."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+import pidsmc
+from pidsmc import _core
+
+LAWS = ("pid_smc", "ctc", "smc", "iosmc")
+
+
+@pytest.fixture
+def restore_level() -> Iterator[None]:
+    """Put back the level that was active (forcing is process-wide)."""
+    before = _core.simd_level()
+    yield
+    _core._force_simd(before)
+
+
+def _bits(batch: dict[str, Any]) -> dict[str, bytes]:
+    # Bytes, not values: NaN entries must match too, and bit for bit.
+    names = ("iae", "isv", "max_error", "chattering", "diverged_at")
+    return {k: np.ascontiguousarray(batch[k]).tobytes() for k in names}
+
+
+def test_the_active_level_is_an_available_one() -> None:
+    levels = _core._simd_levels()
+    assert levels[0] == "baseline"
+    assert _core.simd_level() in levels
+
+
+@pytest.mark.usefixtures("restore_level")
+def test_forcing_takes_each_available_level_and_auto_the_best() -> None:
+    for level in _core._simd_levels():
+        assert _core._force_simd(level) == level
+        assert _core.simd_level() == level
+    assert _core._force_simd("auto") == _core._simd_levels()[-1]
+
+
+@pytest.mark.usefixtures("restore_level")
+def test_unknown_or_unavailable_levels_are_refused() -> None:
+    _core._force_simd("baseline")
+    with pytest.raises(ValueError, match="unknown SIMD level 'avx9'"):
+        _core._force_simd("avx9")
+    if "v3" not in _core._simd_levels():
+        with pytest.raises(ValueError, match="not available"):
+            _core._force_simd("v3")
+    # A refusal keeps the level that was active.
+    assert _core.simd_level() == "baseline"
+
+
+@pytest.mark.usefixtures("restore_level")
+@pytest.mark.parametrize("law", LAWS)
+def test_every_level_gives_the_same_batch_bit_for_bit(law: str) -> None:
+    sc = pidsmc.paper_scenario().with_params({"t_final": 0.05})
+    # Nine samples: two full lane groups and a partial one.
+    masses = np.linspace(0.6, 1.4, 9)
+    results = {}
+    for level in _core._simd_levels():
+        _core._force_simd(level)
+        batch = _core.run_batch(sc, law, ["robot.mass[0]"], [masses], dt=1e-4, n_threads=1)
+        assert batch["status"] == ["ok"] * len(masses), law
+        results[level] = (_bits(batch), batch["status"])
+    first = results["baseline"]
+    for level, got in results.items():
+        assert got == first, f"{law} on {level}"
