@@ -228,6 +228,11 @@ def _sigint_after(ready: threading.Event, delay: float) -> Iterator[list[float]]
 #: machine running the tests may be loaded.
 LATENCY = 1.0
 
+#: Samples of the 0.5 s horizon runs that Ctrl-C stops 0.3 s in: enough
+#: work (over a second on two cores with the AVX2 lane kernel, a few
+#: times more on baseline SSE2) that the signal always comes while they run.
+CHUNK = 6000
+
 
 def test_ctrl_c_stops_a_short_horizon_sweep_fast_and_keeps_finished_samples(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
@@ -235,7 +240,7 @@ def test_ctrl_c_stops_a_short_horizon_sweep_fast_and_keeps_finished_samples(
     # Issue 9's case: a 0.5 s horizon (5,000 steps, under the 8,192 steps
     # between polls inside a run), one chunk of many samples in progress.
     sc = pidsmc.paper_scenario().with_params({"t_final": 0.5})
-    samples = _masses(1200)
+    samples = _masses(CHUNK)
     out = tmp_path / "runs.parquet"
     running = threading.Event()
     real = SWEEP.run_chunk
@@ -245,7 +250,7 @@ def test_ctrl_c_stops_a_short_horizon_sweep_fast_and_keeps_finished_samples(
         return real(task)
 
     monkeypatch.setattr(SWEEP, "run_chunk", run_chunk)
-    kw: dict[str, Any] = {"controllers": ["smc"], "chunk_size": 1200, "progress": False}
+    kw: dict[str, Any] = {"controllers": ["smc"], "chunk_size": CHUNK, "progress": False}
     with _sigint_after(running, 0.3) as fired:
         with pytest.warns(SweepWarning, match="interrupted"):
             df = pidsmc.sweep(sc, samples, out=out, **kw)
@@ -253,18 +258,18 @@ def test_ctrl_c_stops_a_short_horizon_sweep_fast_and_keeps_finished_samples(
     latency = returned - fired[0]
     assert latency < LATENCY, f"stopped {latency:.2f} s after Ctrl-C"
     assert not df.attrs["complete"]
-    assert 0 < len(df) < 1200, len(df)  # the finished samples of the chunk in progress
+    assert 0 < len(df) < CHUNK, len(df)  # the finished samples of the chunk in progress
     assert set(df["status"]) == {"ok"}
     # They are on disk, marked; resuming runs only the others and equals an
     # uninterrupted sweep.
     on_disk = pd.read_parquet(out)
-    assert (on_disk["status"] == "interrupted").sum() == 1200 - len(df)
+    assert (on_disk["status"] == "interrupted").sum() == CHUNK - len(df)
     monkeypatch.setattr(SWEEP, "run_chunk", real)
     resumed = pidsmc.sweep(sc, samples, out=out, **kw)
     ref = pidsmc.sweep(sc, samples, **kw)
     pd.testing.assert_frame_equal(resumed, ref)
     healed = pd.read_parquet(out)  # the marked rows were replaced in place
-    assert healed["sample"].tolist() == list(range(1200)) and set(healed["status"]) == {"ok"}
+    assert healed["sample"].tolist() == list(range(CHUNK)) and set(healed["status"]) == {"ok"}
     np.testing.assert_array_equal(healed[list(METRIC_COLUMNS)], ref[list(METRIC_COLUMNS)])
 
 
@@ -297,7 +302,9 @@ def test_ctrl_c_stops_a_long_run_fast_after_its_warning() -> None:
 
 
 def test_run_batch_interrupted_hands_back_the_finished_rows() -> None:
-    sc = pidsmc.paper_scenario().with_params({"t_final": 0.5})
+    # 2 s: the runs (not the validation of the 1,500 samples before them)
+    # are still going 0.3 s in, even on the AVX2 lane kernel.
+    sc = pidsmc.paper_scenario().with_params({"t_final": 2.0})
     started = threading.Event()
     with _sigint_after(started, 0.3):
         started.set()
