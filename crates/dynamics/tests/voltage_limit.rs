@@ -12,7 +12,7 @@ fn limited(u: f64) -> Scenario {
 
 /// The motors never see more than `u_max`, the command may ask for more,
 /// and the limit changes the run; recorded and unrecorded runs agree bit for
-/// bit (both take the general path when a limit is set).
+/// bit (the recorded one takes the general path, the other the lane kernel).
 #[test]
 fn the_limit_bounds_the_applied_voltage() {
     let c = ControllerSpec::by_name("pid_smc").unwrap();

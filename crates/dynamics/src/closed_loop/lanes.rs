@@ -1,7 +1,8 @@
 //! The batch fast path: [`LANES`] runs of one law stepped together, one
 //! sample per SIMD lane (structure of arrays), for the runs of a lockstep
 //! group that take it ([`super::Kernel::Lanes`]: PID-SMC, CTC, SMC or
-//! IOSMC, ideal measurement, no recording).
+//! IOSMC, ideal measurement, no recording; with or without a voltage
+//! limit).
 //!
 //! It evaluates the same generic physics as a single run
 //! ([`PlantCoefficients::acceleration_at`], the laws' `law_of`:
@@ -61,24 +62,25 @@ impl<T: Lane, const NC: usize> LaneState<T, NC> {
     /// Lanes that `State::is_runaway` would flag (the same rule,
     /// `exceeds`, on every entry). Lanes beyond `T::WIDTH` are never
     /// read.
-    // Straight loops with `|=` (no short circuit, no iterator closures):
-    // once per step, on every entry.
+    // Entry by entry, all lanes at a time (the inner loop over lanes is
+    // one vector compare), `|=` without short circuit: once per step.
     #[inline(always)]
     fn runaway_lanes(&self) -> [bool; LANES] {
         let mut bad = [false; LANES];
-        for (i, b) in bad.iter_mut().enumerate().take(T::WIDTH) {
-            let mut over = false;
-            for j in 0..3 {
-                over |= exceeds(self.q[j].lane(i), RUNAWAY_Q);
-                over |= exceeds(self.qd[j].lane(i), RUNAWAY_QD);
-                over |= exceeds(self.u_f[j].lane(i), f64::MAX);
-                over |= exceeds(self.iae[j].lane(i), f64::MAX);
-                over |= exceeds(self.isv[j].lane(i), f64::MAX);
+        let mut check = |x: &T, limit: f64| {
+            for (i, b) in bad.iter_mut().enumerate().take(T::WIDTH) {
+                *b |= exceeds(x.lane(i), limit);
             }
-            for x in &self.xc {
-                over |= exceeds(x.lane(i), f64::MAX);
-            }
-            *b = over;
+        };
+        for j in 0..3 {
+            check(&self.q[j], RUNAWAY_Q);
+            check(&self.qd[j], RUNAWAY_QD);
+            check(&self.u_f[j], f64::MAX);
+            check(&self.iae[j], f64::MAX);
+            check(&self.isv[j], f64::MAX);
+        }
+        for x in &self.xc {
+            check(x, f64::MAX);
         }
         bad
     }
@@ -288,6 +290,9 @@ pub(super) struct LaneGroup<T, L, const NC: usize> {
     /// `Drive::Filtered` branch of `Loop::rhs`), else `None`
     /// (`Drive::Direct`).
     gamma: Option<[T; 3]>,
+    /// The lanes' voltage limits (`actuator.u_max`), `None` if no lane
+    /// has one.
+    u_max: Option<[T; 3]>,
     scale: T,
     phases: Phases<PlantCoefficients<T>>,
     x: LaneState<T, NC>,
@@ -404,6 +409,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
             bm: std::array::from_fn(|i| runs[lane_runs[i]].bm.clone()),
             law: L::gather(runs, width),
             gamma: first.controller.law().filter().map(splat3),
+            u_max: voltage_limits(runs, width),
             scale: T::from_lanes(|i| runs[lane_runs[i]].scale),
             phases: Phases::new(phases),
             x: LaneState::gather(&width.iter().map(|&r| &runs[r].x).collect::<Vec<_>>()),
@@ -424,6 +430,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
             plant: &self.phases.current,
             law: &self.law,
             gamma: self.gamma,
+            u_max: self.u_max,
             scale: self.scale,
             nodes,
         };
@@ -466,6 +473,7 @@ struct GroupRhs<'a, T, L> {
     plant: &'a PlantCoefficients<T>,
     law: &'a L,
     gamma: Option<[T; 3]>,
+    u_max: Option<[T; 3]>,
     scale: T,
     nodes: &'a Nodes,
 }
@@ -479,6 +487,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> Stages<LaneState<T, NC>, ([T
             self.plant,
             self.law,
             self.gamma,
+            self.u_max,
             self.scale,
             x,
             &self.nodes.r[node],
@@ -492,10 +501,12 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> Stages<LaneState<T, NC>, ([T
 /// lane, operation for operation. Returns the derivative and the stage's
 /// `(e, u_app)`.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, const NC: usize>(
     plant: &PlantCoefficients<T>,
     law: &L,
     gamma: Option<[T; 3]>,
+    u_max: Option<[T; 3]>,
     scale: T,
     x: &LaneState<T, NC>,
     r: &RefSample,
@@ -510,17 +521,20 @@ fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, const NC: usize>(
     let zero = [T::splat(0.0); 3];
     let (qdd, dxc, du_f, u_app) = match gamma {
         Some(gamma) => {
-            // Behind the filter the motors see the state u_f, so the true
-            // acceleration is known before the law runs.
-            let qdd = plant.acceleration_at(sc, x.qd, x.u_f, tau_d);
+            // Behind the filter the motors see the state u_f (through the
+            // amplifiers), so the true acceleration is known before the
+            // law runs.
+            let v = applied(u_max, x.u_f);
+            let qdd = plant.acceleration_at(sc, x.qd, v, tau_d);
             let (u, dxc) = law.control(sc, x, e, de, r, qdd);
             let du_f = zip3(gamma, zip3(u, x.u_f, |a, b| a - b), |g, v| g * v); // eq 13
-            (qdd, dxc, du_f, x.u_f)
+            (qdd, dxc, du_f, v)
         }
         None => {
             let (u, dxc) = law.control(sc, x, e, de, r, zero);
-            let qdd = plant.acceleration_at(sc, x.qd, u, tau_d);
-            (qdd, dxc, zero, u)
+            let v = applied(u_max, u);
+            let qdd = plant.acceleration_at(sc, x.qd, v, tau_d);
+            (qdd, dxc, zero, v)
         }
     };
     let d = LaneState {
@@ -534,11 +548,34 @@ fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, const NC: usize>(
     (d, (e, u_app))
 }
 
+/// The voltage the motors see, lane by lane: `u` clamped to
+/// `[-u_max, u_max]` as [`crate::actuator::Actuator::applied`] does (the
+/// same operations), `u` itself without a limit (`None`; an infinite
+/// limit in a lane leaves it unchanged bit for bit too).
+#[inline(always)]
+fn applied<T: Lane>(u_max: Option<[T; 3]>, u: [T; 3]) -> [T; 3] {
+    match u_max {
+        None => u,
+        Some(m) => zip3(u, m, |u, m| {
+            T::from_lanes(|i| u.lane(i).clamp(-m.lane(i), m.lane(i)))
+        }),
+    }
+}
+
+/// The voltage limits of the runs `lane_runs` (one per lane), or `None`
+/// if none of them has one.
+fn voltage_limits<T: Lane>(runs: &[Run<'_>], lane_runs: &[usize]) -> Option<[T; 3]> {
+    let limited = lane_runs.iter().any(|&r| runs[r].nominal.actuator.limited());
+    limited.then(|| std::array::from_fn(|j| T::from_lanes(|i| runs[lane_runs[i]].nominal.actuator.u_max[j])))
+}
+
 /// [`kernel_rhs`] for one run of a law in the kernel: the derivative at
 /// `x` (ideal measurement) as a [`State`], or `None` for a law the kernel
 /// does not take (the open loop).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn kernel_derivative(
     plant: &PlantCoefficients,
+    amplifier: &crate::actuator::Actuator,
     controller: &ControllerSpec,
     model: &NominalModel,
     scale: f64,
@@ -546,17 +583,19 @@ pub(super) fn kernel_derivative(
     r: &RefSample,
     tau_d: V3,
 ) -> Option<State> {
+    #[allow(clippy::too_many_arguments)]
     fn eval<L: KernelLaw<f64, NC>, const NC: usize>(
         law: &L,
         plant: &PlantCoefficients,
         gamma: Option<V3>,
+        u_max: Option<[f64; 3]>,
         scale: f64,
         x: &State,
         r: &RefSample,
         tau_d: V3,
     ) -> State {
         let xs = LaneState::<f64, NC>::gather(&[x]);
-        kernel_rhs(plant, law, gamma.map(splat3), scale, &xs, r, tau_d)
+        kernel_rhs(plant, law, gamma.map(splat3), u_max, scale, &xs, r, tau_d)
             .0
             .lane(0)
     }
@@ -564,11 +603,39 @@ pub(super) fn kernel_derivative(
     fn with<L>(law: L, model: &NominalModel) -> WithModel<f64, L> {
         WithModel { law, model: *model }
     }
+    let u_max = amplifier.limited().then_some(amplifier.u_max);
     Some(match controller {
-        ControllerSpec::PidSmc(c) => eval(c, plant, Some(c.gamma.into()), scale, x, r, tau_d),
-        ControllerSpec::Ctc(c) => eval(&with(*c, model), plant, c.filter.filter(), scale, x, r, tau_d),
-        ControllerSpec::Smc(c) => eval(&with(*c, model), plant, c.filter.filter(), scale, x, r, tau_d),
-        ControllerSpec::Iosmc(c) => eval(&with(*c, model), plant, c.filter.filter(), scale, x, r, tau_d),
+        ControllerSpec::PidSmc(c) => eval(c, plant, Some(c.gamma.into()), u_max, scale, x, r, tau_d),
+        ControllerSpec::Ctc(c) => eval(
+            &with(*c, model),
+            plant,
+            c.filter.filter(),
+            u_max,
+            scale,
+            x,
+            r,
+            tau_d,
+        ),
+        ControllerSpec::Smc(c) => eval(
+            &with(*c, model),
+            plant,
+            c.filter.filter(),
+            u_max,
+            scale,
+            x,
+            r,
+            tau_d,
+        ),
+        ControllerSpec::Iosmc(c) => eval(
+            &with(*c, model),
+            plant,
+            c.filter.filter(),
+            u_max,
+            scale,
+            x,
+            r,
+            tau_d,
+        ),
         ControllerSpec::OpenLoop(_) => return None,
     })
 }

@@ -23,9 +23,10 @@ use crate::signals::{Nodes, Signals};
 ///   test device, is not),
 /// - the measurement is ideal (the kernel has no sensor and no hold), and
 /// - nothing is recorded (`record_every == 0`: the kernel keeps no
-///   per-step signals), and
-/// - no voltage limit is set (`actuator.u_max` infinite: the kernel has no
-///   amplifier clamp).
+///   per-step signals).
+///
+/// A voltage limit (`actuator.u_max`) does not matter: the kernel clamps
+/// as the amplifiers of the general path do.
 ///
 /// Every other run takes the general (nalgebra) step, `Run::step`. The two
 /// evaluate the same right-hand side operation for operation, so the
@@ -49,15 +50,12 @@ impl Kernel {
             controller,
             sc.measurement.mode == Mode::Measured,
             opts.record_every > 0,
-            sc.actuator.limited(),
         )
     }
 
-    /// `limited`: a voltage limit (`actuator.u_max`), which only the
-    /// general path applies.
-    pub(super) fn choose(controller: &ControllerSpec, measured: bool, recorded: bool, limited: bool) -> Self {
+    pub(super) fn choose(controller: &ControllerSpec, measured: bool, recorded: bool) -> Self {
         let in_kernel = !matches!(controller, ControllerSpec::OpenLoop(_));
-        if in_kernel && !measured && !recorded && !limited {
+        if in_kernel && !measured && !recorded {
             Kernel::Lanes
         } else {
             Kernel::General
@@ -269,6 +267,68 @@ mod tests {
         simd::force(before).unwrap();
     }
 
+    /// Voltage limits in the kernel: every law, a batch whose lanes mix
+    /// binding limits, a limit on one joint and none (infinite) gives the
+    /// same status, metrics and final state bit for bit as each sample
+    /// run alone on the general path (recorded), and the limits change
+    /// the results.
+    #[test]
+    fn limited_runs_in_the_kernel_equal_the_general_path_bit_for_bit() {
+        let inf = f64::INFINITY;
+        let limits = [
+            [5.0, 5.0, 5.0],
+            [inf, 8.0, inf],
+            [inf; 3],
+            [3.0, inf, 2.0],
+            [6.0; 3],
+        ];
+        let scs: Vec<Scenario> = limits
+            .iter()
+            .map(|&u_max| {
+                let mut sc = Scenario::paper();
+                sc.t_final = 0.3;
+                sc.actuator.u_max = u_max;
+                sc
+            })
+            .collect();
+        let plain = SimOptions::new(1e-4);
+        let mut recorded = SimOptions::new(1e-4);
+        recorded.record_every = 50;
+        for (name, c) in crate::controllers::kernel_laws() {
+            let mut runs: Vec<Run<'_>> = scs
+                .iter()
+                .map(|sc| {
+                    let n_steps = super::super::checked_steps(sc, &c, &plain).unwrap();
+                    Run::new(sc, &c, &plain, n_steps).unwrap()
+                })
+                .collect();
+            assert!(runs.iter().all(|r| r.kernel == Kernel::Lanes), "{name}");
+            let mut signals = runs[0].signals(&scs[0]);
+            run_lockstep(&mut runs, &mut signals, None).unwrap();
+            let batch: Vec<SimOutput> = runs.into_iter().map(Run::output).collect();
+            for (i, (sc, got)) in scs.iter().zip(&batch).enumerate() {
+                assert_eq!(Kernel::of(sc, &c, &recorded), Kernel::General);
+                let want = simulate(sc, &c, &recorded).unwrap();
+                assert_eq!(
+                    (got.status, got.steps),
+                    (want.status, want.steps),
+                    "{name} sample {i}"
+                );
+                assert_eq!(bits(got), bits(&want), "{name} sample {i}");
+                let alone = simulate(sc, &c, &plain).unwrap();
+                assert_eq!(bits(&alone), bits(&want), "{name} sample {i} alone");
+                let r = want.recording.as_ref().unwrap();
+                for u in &r.u {
+                    for j in 0..3 {
+                        assert!(u[j].abs() <= limits[i][j], "{name} sample {i}");
+                    }
+                }
+            }
+            // The 3 V limit binds: it changes the run.
+            assert_ne!(bits(&batch[3]), bits(&batch[2]), "{name}");
+        }
+    }
+
     #[test]
     fn kernel_rule() {
         let sc = Scenario::paper();
@@ -283,7 +343,7 @@ mod tests {
             assert_eq!(Kernel::of(&sc, &c, &recorded), Kernel::General, "{name}");
             let mut limited = sc.clone();
             limited.actuator.u_max = [12.0, f64::INFINITY, f64::INFINITY];
-            assert_eq!(Kernel::of(&limited, &c, &opts), Kernel::General, "{name}");
+            assert_eq!(Kernel::of(&limited, &c, &opts), Kernel::Lanes, "{name}");
         }
         let open = ControllerSpec::by_name("open_loop").unwrap();
         assert_eq!(Kernel::of(&sc, &open, &opts), Kernel::General);

@@ -200,19 +200,17 @@ impl<'a> Derivative<'a> {
     /// `dx/dt` at `x`.
     #[inline]
     pub fn eval(&self, x: &State) -> State {
-        // The kernel has no amplifier clamp: a limited run takes the general path.
-        if !self.nominal.actuator.limited() {
-            if let Some(d) = kernel_derivative(
-                &self.plant,
-                self.controller,
-                &self.model,
-                self.scale,
-                x,
-                &self.r,
-                self.tau_d,
-            ) {
-                return d;
-            }
+        if let Some(d) = kernel_derivative(
+            &self.plant,
+            &self.nominal.actuator,
+            self.controller,
+            &self.model,
+            self.scale,
+            x,
+            &self.r,
+            self.tau_d,
+        ) {
+            return d;
         }
         let lp = Loop {
             plant: &self.plant,
@@ -240,8 +238,13 @@ mod tests {
         let mut sc = Scenario::paper();
         sc.disturbance.scale = 1.3;
         sc.robot.mass = [1.1, 0.7, 0.55];
+        // And with voltage limits that bind on the states below (|u_f| up
+        // to 3 V) on two joints.
+        let mut limited = sc.clone();
+        limited.actuator.u_max = [2.0, f64::INFINITY, 1.0];
         for (name, c) in crate::controllers::kernel_laws() {
             kernel_rhs_matches(&sc, &name, &c);
+            kernel_rhs_matches(&limited, &format!("{name} limited"), &c);
         }
     }
 

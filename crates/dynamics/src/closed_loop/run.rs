@@ -125,7 +125,7 @@ impl<'a> Run<'a> {
         let ts = sample_every as f64 * dt;
         Ok(Self {
             controller,
-            kernel: Kernel::choose(controller, measured, k > 0, sc.actuator.limited()),
+            kernel: Kernel::choose(controller, measured, k > 0),
             model: NominalModel::new(&nominal),
             nominal,
             phases: Phases::new(phases),
