@@ -62,25 +62,24 @@ impl<T: Lane, const NC: usize> LaneState<T, NC> {
     /// Lanes that `State::is_runaway` would flag (the same rule,
     /// `exceeds`, on every entry). Lanes beyond `T::WIDTH` are never
     /// read.
-    // Entry by entry, all lanes at a time (the inner loop over lanes is
-    // one vector compare), `|=` without short circuit: once per step.
+    // Straight loops with `|=` (no short circuit, no iterator closures):
+    // once per step, on every entry.
     #[inline(always)]
     fn runaway_lanes(&self) -> [bool; LANES] {
         let mut bad = [false; LANES];
-        let mut check = |x: &T, limit: f64| {
-            for (i, b) in bad.iter_mut().enumerate().take(T::WIDTH) {
-                *b |= exceeds(x.lane(i), limit);
+        for (i, b) in bad.iter_mut().enumerate().take(T::WIDTH) {
+            let mut over = false;
+            for j in 0..3 {
+                over |= exceeds(self.q[j].lane(i), RUNAWAY_Q);
+                over |= exceeds(self.qd[j].lane(i), RUNAWAY_QD);
+                over |= exceeds(self.u_f[j].lane(i), f64::MAX);
+                over |= exceeds(self.iae[j].lane(i), f64::MAX);
+                over |= exceeds(self.isv[j].lane(i), f64::MAX);
             }
-        };
-        for j in 0..3 {
-            check(&self.q[j], RUNAWAY_Q);
-            check(&self.qd[j], RUNAWAY_QD);
-            check(&self.u_f[j], f64::MAX);
-            check(&self.iae[j], f64::MAX);
-            check(&self.isv[j], f64::MAX);
-        }
-        for x in &self.xc {
-            check(x, f64::MAX);
+            for x in &self.xc {
+                over |= exceeds(x.lane(i), f64::MAX);
+            }
+            *b = over;
         }
         bad
     }
@@ -354,12 +353,25 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> pulp::WithSimd
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        let runs = self.runs;
-        for (k, nodes) in self.nodes.iter().enumerate() {
-            self.group.step(self.n0 + k, nodes, |i, end| runs[i].end(end));
-            if !self.group.running() {
-                break;
+        #[inline(always)]
+        fn steps<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>(
+            group: &mut LaneGroup<T, L, NC>,
+            amplifier: A,
+            n0: usize,
+            nodes: &[Nodes],
+            runs: &mut [Run<'_>],
+        ) {
+            for (k, nodes) in nodes.iter().enumerate() {
+                group.step(amplifier, n0 + k, nodes, |i, end| runs[i].end(end));
+                if !group.running() {
+                    break;
+                }
             }
+        }
+        // The block compiled once per amplifier type (no branch per stage).
+        match self.group.u_max {
+            None => steps(self.group, Unlimited, self.n0, self.nodes, self.runs),
+            Some(m) => steps(self.group, Limited(m), self.n0, self.nodes, self.runs),
         }
     }
 }
@@ -424,13 +436,19 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
     // Always inlined: into `StepBlock::with_simd`, so it is compiled for
     // each instruction set.
     #[inline(always)]
-    pub(super) fn step(&mut self, n: usize, nodes: &Nodes, mut end: impl FnMut(usize, LaneEnd)) {
+    fn step<A: Amplifier<T>>(
+        &mut self,
+        amplifier: A,
+        n: usize,
+        nodes: &Nodes,
+        mut end: impl FnMut(usize, LaneEnd),
+    ) {
         self.phases.advance(n);
         let mut rhs = GroupRhs {
             plant: &self.phases.current,
             law: &self.law,
             gamma: self.gamma,
-            u_max: self.u_max,
+            amplifier,
             scale: self.scale,
             nodes,
         };
@@ -469,17 +487,17 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
 /// [`kernel_rhs`] of a lane group at a step, as RK4's [`Stages`]: a type,
 /// not a closure, so that its `at` is always inlined (into the group's
 /// dispatched block, `StepBlock`).
-struct GroupRhs<'a, T, L> {
+struct GroupRhs<'a, T, L, A> {
     plant: &'a PlantCoefficients<T>,
     law: &'a L,
     gamma: Option<[T; 3]>,
-    u_max: Option<[T; 3]>,
+    amplifier: A,
     scale: T,
     nodes: &'a Nodes,
 }
 
-impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> Stages<LaneState<T, NC>, ([T; 3], [T; 3])>
-    for GroupRhs<'_, T, L>
+impl<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>
+    Stages<LaneState<T, NC>, ([T; 3], [T; 3])> for GroupRhs<'_, T, L, A>
 {
     #[inline(always)]
     fn at(&mut self, node: usize, x: &LaneState<T, NC>) -> (LaneState<T, NC>, ([T; 3], [T; 3])) {
@@ -487,7 +505,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> Stages<LaneState<T, NC>, ([T
             self.plant,
             self.law,
             self.gamma,
-            self.u_max,
+            self.amplifier,
             self.scale,
             x,
             &self.nodes.r[node],
@@ -502,11 +520,11 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> Stages<LaneState<T, NC>, ([T
 /// `(e, u_app)`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, const NC: usize>(
+fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>(
     plant: &PlantCoefficients<T>,
     law: &L,
     gamma: Option<[T; 3]>,
-    u_max: Option<[T; 3]>,
+    amplifier: A,
     scale: T,
     x: &LaneState<T, NC>,
     r: &RefSample,
@@ -524,7 +542,7 @@ fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, const NC: usize>(
             // Behind the filter the motors see the state u_f (through the
             // amplifiers), so the true acceleration is known before the
             // law runs.
-            let v = applied(u_max, x.u_f);
+            let v = amplifier.applied(x.u_f);
             let qdd = plant.acceleration_at(sc, x.qd, v, tau_d);
             let (u, dxc) = law.control(sc, x, e, de, r, qdd);
             let du_f = zip3(gamma, zip3(u, x.u_f, |a, b| a - b), |g, v| g * v); // eq 13
@@ -532,7 +550,7 @@ fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, const NC: usize>(
         }
         None => {
             let (u, dxc) = law.control(sc, x, e, de, r, zero);
-            let v = applied(u_max, u);
+            let v = amplifier.applied(u);
             let qdd = plant.acceleration_at(sc, x.qd, v, tau_d);
             (qdd, dxc, zero, v)
         }
@@ -548,17 +566,38 @@ fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, const NC: usize>(
     (d, (e, u_app))
 }
 
-/// The voltage the motors see, lane by lane: `u` clamped to
-/// `[-u_max, u_max]` as [`crate::actuator::Actuator::applied`] does (the
-/// same operations), `u` itself without a limit (`None`; an infinite
-/// limit in a lane leaves it unchanged bit for bit too).
-#[inline(always)]
-fn applied<T: Lane>(u_max: Option<[T; 3]>, u: [T; 3]) -> [T; 3] {
-    match u_max {
-        None => u,
-        Some(m) => zip3(u, m, |u, m| {
+/// The amplifiers of a lane group (the voltage the motors see for a
+/// command), as a type: the unlimited case compiles to nothing, and the
+/// lane kernel's block is compiled once for each (`StepBlock`), so no
+/// stage pays a branch.
+trait Amplifier<T>: Copy {
+    /// The voltage the motors see for the command `u`, lane by lane.
+    fn applied(&self, u: [T; 3]) -> [T; 3];
+}
+
+/// No voltage limit in any lane: `u` itself.
+#[derive(Debug, Clone, Copy)]
+struct Unlimited;
+
+impl<T: Lane> Amplifier<T> for Unlimited {
+    #[inline(always)]
+    fn applied(&self, u: [T; 3]) -> [T; 3] {
+        u
+    }
+}
+
+/// Each lane's `u_max`: `u` clamped to `[-u_max, u_max]` as
+/// [`crate::actuator::Actuator::applied`] does (the same operations; an
+/// infinite limit leaves `u` unchanged bit for bit).
+#[derive(Debug, Clone, Copy)]
+struct Limited<T>([T; 3]);
+
+impl<T: Lane> Amplifier<T> for Limited<T> {
+    #[inline(always)]
+    fn applied(&self, u: [T; 3]) -> [T; 3] {
+        zip3(u, self.0, |u, m| {
             T::from_lanes(|i| u.lane(i).clamp(-m.lane(i), m.lane(i)))
-        }),
+        })
     }
 }
 
@@ -595,9 +634,12 @@ pub(super) fn kernel_derivative(
         tau_d: V3,
     ) -> State {
         let xs = LaneState::<f64, NC>::gather(&[x]);
-        kernel_rhs(plant, law, gamma.map(splat3), u_max, scale, &xs, r, tau_d)
-            .0
-            .lane(0)
+        let gamma = gamma.map(splat3);
+        let d = match u_max {
+            None => kernel_rhs(plant, law, gamma, Unlimited, scale, &xs, r, tau_d),
+            Some(m) => kernel_rhs(plant, law, gamma, Limited(m), scale, &xs, r, tau_d),
+        };
+        d.0.lane(0)
     }
     // The model is copied only for the laws that use it.
     fn with<L>(law: L, model: &NominalModel) -> WithModel<f64, L> {

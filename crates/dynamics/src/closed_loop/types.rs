@@ -10,7 +10,7 @@ use crate::V3;
 
 /// The runaway rule for one state entry: not finite, or `|x|` beyond
 /// `limit` (`f64::MAX` for "finite only").
-#[inline(always)]
+#[inline]
 pub(super) fn exceeds(x: f64, limit: f64) -> bool {
     let m = x.abs();
     m.is_nan() || m > limit
