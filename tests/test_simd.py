@@ -70,3 +70,31 @@ def test_every_level_gives_the_same_batch_bit_for_bit(law: str) -> None:
     first = results["baseline"]
     for level, got in results.items():
         assert got == first, f"{law} on {level}"
+
+
+@pytest.mark.usefixtures("restore_level")
+@pytest.mark.parametrize("law", LAWS)
+def test_a_limited_batch_equals_recorded_lone_runs_on_every_level(law: str) -> None:
+    # Voltage limits run in the lane kernel; a recorded run takes the
+    # general path: the two must agree bit for bit, on every level, with
+    # lanes that mix binding, one-joint and no limits.
+    inf = float("inf")
+    sc = pidsmc.paper_scenario().with_params({"t_final": 0.05})
+    limits = np.array(
+        [[4.0, 4.0, 4.0], [inf, 6.0, inf], [inf, inf, inf], [2.0, inf, 1.5], [5.0, 5.0, 5.0]]
+    )
+    paths = [f"actuator.u_max[{j}]" for j in range(3)]
+    cols: list[Any] = [limits[:, j] for j in range(3)]
+    lone = []
+    for row in limits:
+        one = sc.with_params({p: float(u) for p, u in zip(paths, row, strict=True)})
+        r = _core.simulate(one, law, dt=1e-4, record_every=10)
+        lone.append([r.iae, r.isv, r.max_error, r.chattering])
+    want = np.array(lone).transpose(1, 0, 2)  # (metric, sample, joint)
+    for level in _core._simd_levels():
+        _core._force_simd(level)
+        batch = _core.run_batch(sc, law, paths, cols, dt=1e-4, n_threads=1)
+        got = np.array([batch[k] for k in ("iae", "isv", "max_error", "chattering")])
+        assert got.tobytes() == want.tobytes(), f"{law} on {level}"
+    # The 1.5 V limit binds: it changes the run.
+    assert not np.array_equal(want[:, 3], want[:, 2])
