@@ -21,8 +21,9 @@
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
-/// An instruction-set level of the lane kernel.
+/// An instruction-set level of the lane kernel (more may come: AVX-512).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum Level {
     /// The best level the CPU has (a request only: [`active`] never
     /// returns it).
