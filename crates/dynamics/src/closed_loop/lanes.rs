@@ -647,7 +647,7 @@ pub(super) fn kernel_derivative(
     }
     let u_max = amplifier.limited().then_some(amplifier.u_max);
     Some(match controller {
-        ControllerSpec::PidSmc(c) => eval(c, plant, Some(c.gamma.into()), u_max, scale, x, r, tau_d),
+        ControllerSpec::PidSmc(c) => eval(c, plant, Some(c.gamma.three().into()), u_max, scale, x, r, tau_d),
         ControllerSpec::Ctc(c) => eval(
             &with(*c, model),
             plant,
