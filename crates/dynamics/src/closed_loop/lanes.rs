@@ -1,13 +1,14 @@
 //! The batch fast path: [`LANES`] runs of one law stepped together, one
 //! sample per SIMD lane (structure of arrays), for the runs of a lockstep
 //! group that take it ([`super::Kernel::Lanes`]: PID-SMC, CTC, SMC or
-//! IOSMC, ideal measurement, no recording).
+//! IOSMC, ideal measurement, no recording; with or without a voltage
+//! limit).
 //!
 //! It evaluates the same generic physics as a single run
 //! ([`PlantCoefficients::acceleration_at`], the laws' `law_of`:
 //! [`PidSmc::law_of`], [`Ctc::law_of`], [`Smc::law_of`],
 //! [`Iosmc::law_of`], which the general path's `Law::control` calls too)
-//! through the same [`rk4_step_nodes`], and its right-hand side is the
+//! through the same RK4 ([`crate::integrator::rk4_step_stages`]), and its right-hand side is the
 //! ideal branch of `Loop::rhs` (filtered or direct, as the law's `lpf`
 //! says) operation for operation, so its results are bit-identical to
 //! running each sample alone (tested in
@@ -19,11 +20,12 @@ use super::run::Run;
 use super::types::{exceeds, State, RUNAWAY_Q, RUNAWAY_QD};
 use crate::controllers::model::NominalModel;
 use crate::controllers::{ControllerSpec, Ctc, CtrlState, Iosmc, PidSmc, Smc};
-use crate::integrator::{rk4_step_nodes, RkState};
+use crate::integrator::{rk4_step_stages, RkState, Stages};
 use crate::metrics::BoundaryMetrics;
 use crate::plant::PlantCoefficients;
 use crate::real::{build, zip3, Lane, Real, LANES};
 use crate::signals::Nodes;
+use crate::simd::Arch;
 use crate::trajectory::RefSample;
 use crate::V3;
 
@@ -287,11 +289,16 @@ pub(super) struct LaneGroup<T, L, const NC: usize> {
     /// `Drive::Filtered` branch of `Loop::rhs`), else `None`
     /// (`Drive::Direct`).
     gamma: Option<[T; 3]>,
+    /// The lanes' voltage limits (`actuator.u_max`), `None` if no lane
+    /// has one.
+    u_max: Option<[T; 3]>,
     scale: T,
     phases: Phases<PlantCoefficients<T>>,
     x: LaneState<T, NC>,
     dt: f64,
     n_steps: usize,
+    /// The instruction set of the group's steps, chosen when it is made.
+    arch: Arch,
 }
 
 /// Whether two runs of the kernel of one lockstep group can share lanes:
@@ -304,17 +311,68 @@ pub(super) fn compatible(a: &Run<'_>, b: &Run<'_>) -> bool {
 pub(super) trait GroupStep {
     /// Whether a run of the group is still going.
     fn running(&self) -> bool;
-    /// Step `n` of every live lane; a lane that diverges or finishes is
-    /// handed back to its run.
-    fn step_runs(&mut self, n: usize, nodes: &Nodes, runs: &mut [Run<'_>]);
+    /// Steps `n0..n0 + nodes.len()` (`nodes[k]` the nodes of step
+    /// `n0 + k`) of every live lane, until none is left; a lane that
+    /// diverges or finishes is handed back to its run. Returns whether a
+    /// lane was live at the first step.
+    fn step_block(&mut self, n0: usize, nodes: &[Nodes], runs: &mut [Run<'_>]) -> bool;
 }
 
 impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> GroupStep for LaneGroup<T, L, NC> {
     fn running(&self) -> bool {
         self.done.iter().any(|d| !d)
     }
-    fn step_runs(&mut self, n: usize, nodes: &Nodes, runs: &mut [Run<'_>]) {
-        self.step(n, nodes, |i, end| runs[i].end(end));
+    fn step_block(&mut self, n0: usize, nodes: &[Nodes], runs: &mut [Run<'_>]) -> bool {
+        if !self.running() {
+            return false;
+        }
+        // One dispatch per block: the whole block's steps compiled for the
+        // group's instruction set (`StepBlock::with_simd` inlines them).
+        self.arch.dispatch(StepBlock {
+            group: self,
+            n0,
+            nodes,
+            runs,
+        });
+        true
+    }
+}
+
+/// [`GroupStep::step_block`]'s work, as the operation that
+/// [`Arch::dispatch`] compiles for each instruction set.
+struct StepBlock<'g, 'n, 'r, 's, G> {
+    group: &'g mut G,
+    n0: usize,
+    nodes: &'n [Nodes],
+    runs: &'r mut [Run<'s>],
+}
+
+impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> pulp::WithSimd
+    for StepBlock<'_, '_, '_, '_, LaneGroup<T, L, NC>>
+{
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        #[inline(always)]
+        fn steps<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>(
+            group: &mut LaneGroup<T, L, NC>,
+            amplifier: A,
+            n0: usize,
+            nodes: &[Nodes],
+            runs: &mut [Run<'_>],
+        ) {
+            for (k, nodes) in nodes.iter().enumerate() {
+                group.step(amplifier, n0 + k, nodes, |i, end| runs[i].end(end));
+                if !group.running() {
+                    break;
+                }
+            }
+        }
+        // The block compiled once per amplifier type (no branch per stage).
+        match self.group.u_max {
+            None => steps(self.group, Unlimited, self.n0, self.nodes, self.runs),
+            Some(m) => steps(self.group, Limited(m), self.n0, self.nodes, self.runs),
+        }
     }
 }
 
@@ -363,34 +421,38 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
             bm: std::array::from_fn(|i| runs[lane_runs[i]].bm.clone()),
             law: L::gather(runs, width),
             gamma: first.controller.law().filter().map(splat3),
+            u_max: voltage_limits(runs, width),
             scale: T::from_lanes(|i| runs[lane_runs[i]].scale),
             phases: Phases::new(phases),
             x: LaneState::gather(&width.iter().map(|&r| &runs[r].x).collect::<Vec<_>>()),
             dt: first.dt,
             n_steps: first.n_steps,
+            arch: Arch::active(),
         }
     }
 
     /// Step `n` of every live lane; a lane that diverges or finishes is
     /// handed to `end` with the index of its run.
-    #[inline]
-    pub(super) fn step(&mut self, n: usize, nodes: &Nodes, mut end: impl FnMut(usize, LaneEnd)) {
+    // Always inlined: into `StepBlock::with_simd`, so it is compiled for
+    // each instruction set.
+    #[inline(always)]
+    fn step<A: Amplifier<T>>(
+        &mut self,
+        amplifier: A,
+        n: usize,
+        nodes: &Nodes,
+        mut end: impl FnMut(usize, LaneEnd),
+    ) {
         self.phases.advance(n);
-        let (x_next, (e, u_app)) = rk4_step_nodes(
-            |node, xs: &LaneState<T, NC>| {
-                kernel_rhs(
-                    &self.phases.current,
-                    &self.law,
-                    self.gamma,
-                    self.scale,
-                    xs,
-                    &nodes.r[node],
-                    nodes.tau_d[node],
-                )
-            },
-            &self.x,
-            self.dt,
-        );
+        let mut rhs = GroupRhs {
+            plant: &self.phases.current,
+            law: &self.law,
+            gamma: self.gamma,
+            amplifier,
+            scale: self.scale,
+            nodes,
+        };
+        let (x_next, (e, u_app)) = rk4_step_stages(&mut rhs, &self.x, self.dt);
         self.x = x_next;
         let runaway = self.x.runaway_lanes();
         let steps = n + 1;
@@ -422,15 +484,47 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
     }
 }
 
+/// [`kernel_rhs`] of a lane group at a step, as RK4's [`Stages`]: a type,
+/// not a closure, so that its `at` is always inlined (into the group's
+/// dispatched block, `StepBlock`).
+struct GroupRhs<'a, T, L, A> {
+    plant: &'a PlantCoefficients<T>,
+    law: &'a L,
+    gamma: Option<[T; 3]>,
+    amplifier: A,
+    scale: T,
+    nodes: &'a Nodes,
+}
+
+impl<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>
+    Stages<LaneState<T, NC>, ([T; 3], [T; 3])> for GroupRhs<'_, T, L, A>
+{
+    #[inline(always)]
+    fn at(&mut self, node: usize, x: &LaneState<T, NC>) -> (LaneState<T, NC>, ([T; 3], [T; 3])) {
+        kernel_rhs(
+            self.plant,
+            self.law,
+            self.gamma,
+            self.amplifier,
+            self.scale,
+            x,
+            &self.nodes.r[node],
+            self.nodes.tau_d[node],
+        )
+    }
+}
+
 /// The kernel's right-hand side: the ideal branches of `Loop::rhs`
 /// (`Drive::Filtered` with `gamma`, `Drive::Direct` without), lane by
 /// lane, operation for operation. Returns the derivative and the stage's
 /// `(e, u_app)`.
 #[inline(always)]
-fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, const NC: usize>(
+#[allow(clippy::too_many_arguments)]
+fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>(
     plant: &PlantCoefficients<T>,
     law: &L,
     gamma: Option<[T; 3]>,
+    amplifier: A,
     scale: T,
     x: &LaneState<T, NC>,
     r: &RefSample,
@@ -445,17 +539,20 @@ fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, const NC: usize>(
     let zero = [T::splat(0.0); 3];
     let (qdd, dxc, du_f, u_app) = match gamma {
         Some(gamma) => {
-            // Behind the filter the motors see the state u_f, so the true
-            // acceleration is known before the law runs.
-            let qdd = plant.acceleration_at(sc, x.qd, x.u_f, tau_d);
+            // Behind the filter the motors see the state u_f (through the
+            // amplifiers), so the true acceleration is known before the
+            // law runs.
+            let v = amplifier.applied(x.u_f);
+            let qdd = plant.acceleration_at(sc, x.qd, v, tau_d);
             let (u, dxc) = law.control(sc, x, e, de, r, qdd);
             let du_f = zip3(gamma, zip3(u, x.u_f, |a, b| a - b), |g, v| g * v); // eq 13
-            (qdd, dxc, du_f, x.u_f)
+            (qdd, dxc, du_f, v)
         }
         None => {
             let (u, dxc) = law.control(sc, x, e, de, r, zero);
-            let qdd = plant.acceleration_at(sc, x.qd, u, tau_d);
-            (qdd, dxc, zero, u)
+            let v = amplifier.applied(u);
+            let qdd = plant.acceleration_at(sc, x.qd, v, tau_d);
+            (qdd, dxc, zero, v)
         }
     };
     let d = LaneState {
@@ -469,11 +566,55 @@ fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, const NC: usize>(
     (d, (e, u_app))
 }
 
+/// The amplifiers of a lane group (the voltage the motors see for a
+/// command), as a type: the unlimited case compiles to nothing, and the
+/// lane kernel's block is compiled once for each (`StepBlock`), so no
+/// stage pays a branch.
+trait Amplifier<T>: Copy {
+    /// The voltage the motors see for the command `u`, lane by lane.
+    fn applied(&self, u: [T; 3]) -> [T; 3];
+}
+
+/// No voltage limit in any lane: `u` itself.
+#[derive(Debug, Clone, Copy)]
+struct Unlimited;
+
+impl<T: Lane> Amplifier<T> for Unlimited {
+    #[inline(always)]
+    fn applied(&self, u: [T; 3]) -> [T; 3] {
+        u
+    }
+}
+
+/// Each lane's `u_max`: `u` clamped to `[-u_max, u_max]` as
+/// [`crate::actuator::Actuator::applied`] does (the same operations; an
+/// infinite limit leaves `u` unchanged bit for bit).
+#[derive(Debug, Clone, Copy)]
+struct Limited<T>([T; 3]);
+
+impl<T: Lane> Amplifier<T> for Limited<T> {
+    #[inline(always)]
+    fn applied(&self, u: [T; 3]) -> [T; 3] {
+        zip3(u, self.0, |u, m| {
+            T::from_lanes(|i| u.lane(i).clamp(-m.lane(i), m.lane(i)))
+        })
+    }
+}
+
+/// The voltage limits of the runs `lane_runs` (one per lane), or `None`
+/// if none of them has one.
+fn voltage_limits<T: Lane>(runs: &[Run<'_>], lane_runs: &[usize]) -> Option<[T; 3]> {
+    let limited = lane_runs.iter().any(|&r| runs[r].nominal.actuator.limited());
+    limited.then(|| std::array::from_fn(|j| T::from_lanes(|i| runs[lane_runs[i]].nominal.actuator.u_max[j])))
+}
+
 /// [`kernel_rhs`] for one run of a law in the kernel: the derivative at
 /// `x` (ideal measurement) as a [`State`], or `None` for a law the kernel
 /// does not take (the open loop).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn kernel_derivative(
     plant: &PlantCoefficients,
+    amplifier: &crate::actuator::Actuator,
     controller: &ControllerSpec,
     model: &NominalModel,
     scale: f64,
@@ -481,29 +622,62 @@ pub(super) fn kernel_derivative(
     r: &RefSample,
     tau_d: V3,
 ) -> Option<State> {
+    #[allow(clippy::too_many_arguments)]
     fn eval<L: KernelLaw<f64, NC>, const NC: usize>(
         law: &L,
         plant: &PlantCoefficients,
         gamma: Option<V3>,
+        u_max: Option<[f64; 3]>,
         scale: f64,
         x: &State,
         r: &RefSample,
         tau_d: V3,
     ) -> State {
         let xs = LaneState::<f64, NC>::gather(&[x]);
-        kernel_rhs(plant, law, gamma.map(splat3), scale, &xs, r, tau_d)
-            .0
-            .lane(0)
+        let gamma = gamma.map(splat3);
+        let d = match u_max {
+            None => kernel_rhs(plant, law, gamma, Unlimited, scale, &xs, r, tau_d),
+            Some(m) => kernel_rhs(plant, law, gamma, Limited(m), scale, &xs, r, tau_d),
+        };
+        d.0.lane(0)
     }
     // The model is copied only for the laws that use it.
     fn with<L>(law: L, model: &NominalModel) -> WithModel<f64, L> {
         WithModel { law, model: *model }
     }
+    let u_max = amplifier.limited().then_some(amplifier.u_max);
     Some(match controller {
-        ControllerSpec::PidSmc(c) => eval(c, plant, Some(c.gamma.three().into()), scale, x, r, tau_d),
-        ControllerSpec::Ctc(c) => eval(&with(*c, model), plant, c.filter.filter(), scale, x, r, tau_d),
-        ControllerSpec::Smc(c) => eval(&with(*c, model), plant, c.filter.filter(), scale, x, r, tau_d),
-        ControllerSpec::Iosmc(c) => eval(&with(*c, model), plant, c.filter.filter(), scale, x, r, tau_d),
+        ControllerSpec::PidSmc(c) => eval(c, plant, Some(c.gamma.three().into()), u_max, scale, x, r, tau_d),
+        ControllerSpec::Ctc(c) => eval(
+            &with(*c, model),
+            plant,
+            c.filter.filter(),
+            u_max,
+            scale,
+            x,
+            r,
+            tau_d,
+        ),
+        ControllerSpec::Smc(c) => eval(
+            &with(*c, model),
+            plant,
+            c.filter.filter(),
+            u_max,
+            scale,
+            x,
+            r,
+            tau_d,
+        ),
+        ControllerSpec::Iosmc(c) => eval(
+            &with(*c, model),
+            plant,
+            c.filter.filter(),
+            u_max,
+            scale,
+            x,
+            r,
+            tau_d,
+        ),
         ControllerSpec::OpenLoop(_) => return None,
     })
 }
