@@ -64,7 +64,10 @@ pytest -q
 
 step "benchmarks, short profiles (smoke: they build and run; compare.py fails if a baseline disagrees with pidsmc)"
 bench_out=$(mktemp -d)
-PIDSMC_BENCH_QUICK=1 cargo bench --profile ci -p pidsmc-dynamics --bench core -- --noplot \
+# --workspace: the features of `cargo test --workspace`, so the library built
+# there is reused (`-p pidsmc-dynamics` alone unifies fewer features and
+# rebuilds it)
+PIDSMC_BENCH_QUICK=1 cargo bench --profile ci --workspace --bench core -- --noplot \
   > "$bench_out/criterion.txt" 2>&1 || {
   cat "$bench_out/criterion.txt"
   exit 1

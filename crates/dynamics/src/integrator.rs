@@ -82,6 +82,26 @@ pub fn rk4_step_stages<S: RkState, A>(f: &mut impl Stages<S, A>, x: &S, h: f64) 
     (x.add_scaled(h / 6.0, &sum), out)
 }
 
+/// [`rk4_step_stages`] with its last three stages in a loop: one inlined
+/// copy of the right-hand side for them instead of three. The operations,
+/// and so the bits, are the same. The lane kernel is compiled for every
+/// law, amplifier and instruction set; the unrolled form of all of them
+/// doubled the crate's build time, and for some laws the loop is also
+/// faster (`closed_loop::lanes::KernelLaw::UNROLL_RK4` says which).
+#[inline(always)]
+pub fn rk4_step_looped<S: RkState, A>(f: &mut impl Stages<S, A>, x: &S, h: f64) -> (S, A) {
+    let (k1, out) = f.at(0, x);
+    let mut k = k1;
+    let mut sum = k1;
+    // (node, the step to the stage's state, the stage's weight)
+    for (node, c, w) in [(1, 0.5 * h, 2.0), (1, 0.5 * h, 2.0), (2, h, 1.0)] {
+        let (ks, _) = f.at(node, &x.add_scaled(c, &k));
+        sum = sum.add_scaled(w, &ks);
+        k = ks;
+    }
+    (x.add_scaled(h / 6.0, &sum), out)
+}
+
 /// The stability function of RK4, `R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24`,
 /// for complex `z = h lambda` given as `(re, im)`; returns `|R(z)|`.
 pub fn stability_modulus(re: f64, im: f64) -> f64 {
@@ -140,6 +160,24 @@ mod tests {
         };
         let order = (err(16) / err(32)).log2();
         assert!((order - 4.0).abs() < 0.15, "observed order {order}");
+    }
+
+    /// The looped form is the unrolled one operation for operation: the
+    /// same bits on a nonlinear, non-autonomous problem over many steps.
+    #[test]
+    fn looped_stages_give_the_unrolled_bits() {
+        let f = |node: usize, y: &Vector2<f64>| {
+            let t = 0.05 * node as f64;
+            (Vector2::new(y[1], -y[0].sin() + t.cos() * y[1]), y[0])
+        };
+        let (mut a, mut b) = (Vector2::new(1.0, 0.3), Vector2::new(1.0, 0.3));
+        for _ in 0..1000 {
+            let (xa, oa) = rk4_step_stages(&mut { f }, &a, 0.1);
+            let (xb, ob) = rk4_step_looped(&mut { f }, &b, 0.1);
+            assert_eq!(oa.to_bits(), ob.to_bits());
+            (a, b) = (xa, xb);
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+        }
     }
 
     #[test]

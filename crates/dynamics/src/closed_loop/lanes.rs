@@ -20,7 +20,7 @@ use super::run::Run;
 use super::types::{exceeds, State, RUNAWAY_Q, RUNAWAY_QD};
 use crate::controllers::model::NominalModel;
 use crate::controllers::{ControllerSpec, Ctc, CtrlState, Iosmc, PidSmc, Smc};
-use crate::integrator::{rk4_step_stages, RkState, Stages};
+use crate::integrator::{rk4_step_looped, rk4_step_stages, RkState, Stages};
 use crate::metrics::BoundaryMetrics;
 use crate::plant::PlantCoefficients;
 use crate::real::{build, zip3, Lane, Real, LANES};
@@ -130,6 +130,14 @@ impl<T: Lane, const NC: usize> LaneState<T, NC> {
 /// a stage, written generically over the scalar so that a lone run and a
 /// lane group evaluate the same operations.
 pub(super) trait KernelLaw<T: Lane, const NC: usize>: Sized {
+    /// Whether a lane group (`T::WIDTH > 1`) of the law steps RK4 with
+    /// its four stages unrolled ([`rk4_step_stages`]) rather than three
+    /// in a loop ([`rk4_step_looped`], the same bits; lone `f64` runs
+    /// always loop). Chosen by instruction counts per sample-step of a
+    /// 64-sample batch (docs/performance.md "Session 6"): unrolled,
+    /// PID-SMC 551 and SMC 553 on x86-64-v3 against 619 and 581 looped;
+    /// looped, CTC 560 and IOSMC 1194 against 604 and 1339 unrolled.
+    const UNROLL_RK4: bool;
     /// The law of the runs `lane_runs` (one per lane, `T::WIDTH` of them,
     /// all with the same controller).
     fn gather(runs: &[Run<'_>], lane_runs: &[usize]) -> Self;
@@ -153,6 +161,7 @@ fn splat3<T: Real>(v: V3) -> [T; 3] {
 }
 
 impl<T: Lane> KernelLaw<T, 3> for PidSmc {
+    const UNROLL_RK4: bool = true;
     fn gather(runs: &[Run<'_>], lane_runs: &[usize]) -> Self {
         match runs[lane_runs[0]].controller {
             ControllerSpec::PidSmc(c) => *c,
@@ -196,6 +205,7 @@ impl<T: Lane, L: Copy> WithModel<T, L> {
 }
 
 impl<T: Lane> KernelLaw<T, 0> for WithModel<T, Ctc> {
+    const UNROLL_RK4: bool = false;
     fn gather(runs: &[Run<'_>], lane_runs: &[usize]) -> Self {
         Self::gather_with(runs, lane_runs, |c| match c {
             ControllerSpec::Ctc(c) => Some(*c),
@@ -217,6 +227,7 @@ impl<T: Lane> KernelLaw<T, 0> for WithModel<T, Ctc> {
 }
 
 impl<T: Lane> KernelLaw<T, 0> for WithModel<T, Smc> {
+    const UNROLL_RK4: bool = true;
     fn gather(runs: &[Run<'_>], lane_runs: &[usize]) -> Self {
         Self::gather_with(runs, lane_runs, |c| match c {
             ControllerSpec::Smc(c) => Some(*c),
@@ -239,6 +250,7 @@ impl<T: Lane> KernelLaw<T, 0> for WithModel<T, Smc> {
 }
 
 impl<T: Lane> KernelLaw<T, 9> for WithModel<T, Iosmc> {
+    const UNROLL_RK4: bool = false;
     fn gather(runs: &[Run<'_>], lane_runs: &[usize]) -> Self {
         Self::gather_with(runs, lane_runs, |c| match c {
             ControllerSpec::Iosmc(c) => Some(*c),
@@ -452,7 +464,11 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
             scale: self.scale,
             nodes,
         };
-        let (x_next, (e, u_app)) = rk4_step_stages(&mut rhs, &self.x, self.dt);
+        let (x_next, (e, u_app)) = if L::UNROLL_RK4 && T::WIDTH > 1 {
+            rk4_step_stages(&mut rhs, &self.x, self.dt)
+        } else {
+            rk4_step_looped(&mut rhs, &self.x, self.dt)
+        };
         self.x = x_next;
         let runaway = self.x.runaway_lanes();
         let steps = n + 1;
