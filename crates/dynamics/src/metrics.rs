@@ -1,6 +1,7 @@
 //! Performance indices. IAE (eq 62) and ISV (eq 63) are integrated as
 //! states of the RK4 loop; the others are sampled at step boundaries.
 
+use crate::real::Lane;
 use crate::V3;
 
 /// Per-link indices of one run.
@@ -65,6 +66,12 @@ impl BoundaryMetrics {
         self.prev_u = Some(*u_app);
     }
 
+    /// Whether `other` samples the max-error window on the same steps
+    /// (runs that share a [`BoundaryLanes`]).
+    pub(crate) fn same_window(&self, other: &Self) -> bool {
+        (self.settle_step, self.last_step) == (other.settle_step, other.last_step)
+    }
+
     /// Final indices given the integrated IAE and ISV states.
     pub fn finish(&self, iae: V3, isv: V3, t_final: f64) -> Metrics {
         Metrics {
@@ -72,6 +79,118 @@ impl BoundaryMetrics {
             isv,
             max_error: self.max_error,
             chattering: self.variation / t_final,
+        }
+    }
+}
+
+/// `max(a, b)` as [`V3::sup`] takes it for `f64` (simba's `simd_max`):
+/// `a` if `a >= b`, else `b` (so a NaN `b` wins, a NaN `a` loses).
+#[inline(always)]
+fn sup(a: f64, b: f64) -> f64 {
+    if a >= b {
+        a
+    } else {
+        b
+    }
+}
+
+/// [`BoundaryMetrics`] of the runs of a lane group, one per lane, in lane
+/// arithmetic: [`BoundaryMetrics::observe`]'s operations lane by lane, so
+/// a lane's indices are its run's bits. The lanes share the max-error
+/// window ([`BoundaryMetrics::same_window`]) and the step they started
+/// at.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BoundaryLanes<T> {
+    settle_step: usize,
+    last_step: usize,
+    max_error: [T; 3],
+    variation: [T; 3],
+    prev_u: Option<[T; 3]>,
+}
+
+impl<T: Lane> BoundaryLanes<T> {
+    /// The lanes of `bms` (one per lane, `T::WIDTH` of them, with the same
+    /// window and all observed on the same steps so far).
+    pub(crate) fn gather(bms: &[&BoundaryMetrics]) -> Self {
+        let b0 = bms[0];
+        debug_assert!(bms
+            .iter()
+            .all(|b| b.same_window(b0) && b.prev_u.is_some() == b0.prev_u.is_some()));
+        let l = |f: &dyn Fn(&BoundaryMetrics) -> V3| -> [T; 3] {
+            std::array::from_fn(|j| T::from_lanes(|i| f(bms[i])[j]))
+        };
+        Self {
+            settle_step: b0.settle_step,
+            last_step: b0.last_step,
+            max_error: l(&|b| b.max_error),
+            variation: l(&|b| b.variation),
+            prev_u: b0.prev_u.map(|_| l(&|b| b.prev_u.unwrap_or_default())),
+        }
+    }
+
+    /// [`BoundaryMetrics::observe`] in every lane.
+    #[inline(always)]
+    pub(crate) fn observe(&mut self, n: usize, e: &[T; 3], u_app: &[T; 3]) {
+        if n >= self.settle_step || n == self.last_step {
+            for (m, e) in self.max_error.iter_mut().zip(e) {
+                *m = T::from_lanes(|i| sup(m.lane(i), e.lane(i).abs()));
+            }
+        }
+        if let Some(p) = self.prev_u {
+            for j in 0..3 {
+                self.variation[j] = self.variation[j] + (u_app[j] - p[j]).abs();
+            }
+        }
+        self.prev_u = Some(*u_app);
+    }
+
+    /// Lane `i` as its run's [`BoundaryMetrics`].
+    pub(crate) fn lane(&self, i: usize) -> BoundaryMetrics {
+        let v = |a: &[T; 3]| V3::new(a[0].lane(i), a[1].lane(i), a[2].lane(i));
+        BoundaryMetrics {
+            settle_step: self.settle_step,
+            last_step: self.last_step,
+            max_error: v(&self.max_error),
+            variation: v(&self.variation),
+            prev_u: self.prev_u.as_ref().map(v),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::real::{Lanes, LANES};
+
+    /// The lanes observe as four runs alone would, bit for bit, through
+    /// the window's start, NaN errors and signed zeros.
+    #[test]
+    fn lanes_observe_as_runs_alone() {
+        let mut alone: Vec<BoundaryMetrics> = (0..LANES).map(|_| BoundaryMetrics::new(3, 6)).collect();
+        let refs: Vec<&BoundaryMetrics> = alone.iter().collect();
+        let mut lanes = BoundaryLanes::<Lanes>::gather(&refs);
+        for n in 0..=6 {
+            let val = |i: usize, j: usize| -> f64 {
+                match (n + i + j) % 5 {
+                    0 => f64::NAN,
+                    1 => -0.0,
+                    k => (k as f64 - 2.5) * (1.0 + n as f64) * if i % 2 == 0 { 1.0 } else { -1.3 },
+                }
+            };
+            let e: [Lanes; 3] = std::array::from_fn(|j| Lanes::from_lanes(|i| val(i, j)));
+            let u: [Lanes; 3] = std::array::from_fn(|j| Lanes::from_lanes(|i| val(i, j + 1) * 7.0));
+            lanes.observe(n, &e, &u);
+            for (i, b) in alone.iter_mut().enumerate() {
+                let v = |a: &[Lanes; 3]| V3::new(a[0].lane(i), a[1].lane(i), a[2].lane(i));
+                b.observe(n, &v(&e), &v(&u));
+            }
+        }
+        let bits = |v: V3| v.map(f64::to_bits);
+        for (i, b) in alone.iter().enumerate() {
+            let l = lanes.lane(i);
+            assert_eq!(bits(l.max_error), bits(b.max_error), "lane {i}");
+            assert_eq!(bits(l.variation), bits(b.variation), "lane {i}");
+            assert_eq!(l.prev_u.map(bits), b.prev_u.map(bits), "lane {i}");
         }
     }
 }

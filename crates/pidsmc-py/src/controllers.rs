@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
 use crate::errors::{type_error, IntoPy};
-use crate::scenario::{apply_mapping, apply_one, params_dict};
+use crate::scenario::{apply_one, params_dict, path_key};
 
 fn build(
     py: Python<'_>,
@@ -124,11 +124,7 @@ macro_rules! common_methods {
             fn with_params(&self, py: Python<'_>, params: &Bound<'_, PyDict>) -> PyResult<Self> {
                 let mut spec = self.inner.clone();
                 for (key, value) in params.iter() {
-                    match key.extract::<String>() {
-                        Ok(path) => apply_gain(py, &mut spec, &path, &value)?,
-                        // apply_mapping names the bad key.
-                        Err(_) => apply_mapping(py, &mut spec, params)?,
-                    }
+                    apply_gain(py, &mut spec, &path_key(py, &key)?, &value)?;
                 }
                 spec.validate().py_err(py)?;
                 Ok(Self { inner: spec })

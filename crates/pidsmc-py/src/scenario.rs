@@ -19,19 +19,23 @@ const EVENTS_COUNT: &str = "events.count";
 /// validating once at the end.
 pub fn apply_mapping<P: Params>(py: Python<'_>, target: &mut P, values: &Bound<'_, PyDict>) -> PyResult<()> {
     for (key, value) in values.iter() {
-        let path: String = key.extract().map_err(|_| {
-            type_error(
-                py,
-                "params",
-                format!(
-                    "params: parameter paths must be str, got {}",
-                    key.repr().map(|r| r.to_string()).unwrap_or_default()
-                ),
-            )
-        })?;
-        apply_one(py, target, &path, &value)?;
+        apply_one(py, target, &path_key(py, &key)?, &value)?;
     }
     target.validate().py_err(py)
+}
+
+/// A key of a `params` mapping: a parameter path, which must be a str.
+pub fn path_key(py: Python<'_>, key: &Bound<'_, PyAny>) -> PyResult<String> {
+    key.extract().map_err(|_| {
+        type_error(
+            py,
+            "params",
+            format!(
+                "params: parameter paths must be str, got {}",
+                key.repr().map(|r| r.to_string()).unwrap_or_default()
+            ),
+        )
+    })
 }
 
 /// Write one path (a number, an array or, for options, a str/bool).

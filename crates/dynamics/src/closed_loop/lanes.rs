@@ -21,7 +21,7 @@ use super::types::{exceeds, State, RUNAWAY_Q, RUNAWAY_QD};
 use crate::controllers::model::NominalModel;
 use crate::controllers::{ControllerSpec, Ctc, CtrlState, Iosmc, PidSmc, Smc};
 use crate::integrator::{rk4_step_looped, rk4_step_stages, RkState, Stages};
-use crate::metrics::BoundaryMetrics;
+use crate::metrics::{BoundaryLanes, BoundaryMetrics};
 use crate::plant::PlantCoefficients;
 use crate::real::{build, zip3, Lane, Real, LANES};
 use crate::signals::Nodes;
@@ -62,24 +62,25 @@ impl<T: Lane, const NC: usize> LaneState<T, NC> {
     /// Lanes that `State::is_runaway` would flag (the same rule,
     /// `exceeds`, on every entry). Lanes beyond `T::WIDTH` are never
     /// read.
-    // Straight loops with `|=` (no short circuit, no iterator closures):
-    // once per step, on every entry.
+    // Entry by entry, every lane at once, with `|=` (no short circuit):
+    // once per step, on every entry, so the lanes' compares vectorise.
     #[inline(always)]
     fn runaway_lanes(&self) -> [bool; LANES] {
         let mut bad = [false; LANES];
-        for (i, b) in bad.iter_mut().enumerate().take(T::WIDTH) {
-            let mut over = false;
-            for j in 0..3 {
-                over |= exceeds(self.q[j].lane(i), RUNAWAY_Q);
-                over |= exceeds(self.qd[j].lane(i), RUNAWAY_QD);
-                over |= exceeds(self.u_f[j].lane(i), f64::MAX);
-                over |= exceeds(self.iae[j].lane(i), f64::MAX);
-                over |= exceeds(self.isv[j].lane(i), f64::MAX);
+        let mut check = |x: &T, limit: f64| {
+            for (i, b) in bad.iter_mut().enumerate().take(T::WIDTH) {
+                *b |= exceeds(x.lane(i), limit);
             }
-            for x in &self.xc {
-                over |= exceeds(x.lane(i), f64::MAX);
-            }
-            *b = over;
+        };
+        for j in 0..3 {
+            check(&self.q[j], RUNAWAY_Q);
+            check(&self.qd[j], RUNAWAY_QD);
+            check(&self.u_f[j], f64::MAX);
+            check(&self.iae[j], f64::MAX);
+            check(&self.isv[j], f64::MAX);
+        }
+        for x in &self.xc {
+            check(x, f64::MAX);
         }
         bad
     }
@@ -294,8 +295,8 @@ pub(super) struct LaneGroup<T, L, const NC: usize> {
     runs: [usize; LANES],
     live: usize,
     done: [bool; LANES],
-    /// Each lane's boundary metrics, taken from its run at the start.
-    bm: [BoundaryMetrics; LANES],
+    /// The lanes' boundary metrics, taken from their runs at the start.
+    bm: BoundaryLanes<T>,
     law: L,
     /// The filter bandwidth if the law sits behind the filter (the
     /// `Drive::Filtered` branch of `Loop::rhs`), else `None`
@@ -314,9 +315,9 @@ pub(super) struct LaneGroup<T, L, const NC: usize> {
 }
 
 /// Whether two runs of the kernel of one lockstep group can share lanes:
-/// same law and events on the same steps.
+/// same law, events on the same steps and the same max-error window.
 pub(super) fn compatible(a: &Run<'_>, b: &Run<'_>) -> bool {
-    a.controller == b.controller && a.phases.same_starts(&b.phases)
+    a.controller == b.controller && a.phases.same_starts(&b.phases) && a.bm.same_window(&b.bm)
 }
 
 /// A lane group of any law, as the lockstep loop steps it.
@@ -430,7 +431,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
             runs: lane_runs,
             live,
             done: std::array::from_fn(|i| i >= live),
-            bm: std::array::from_fn(|i| runs[lane_runs[i]].bm.clone()),
+            bm: BoundaryLanes::gather(&width.iter().map(|&r| &runs[r].bm).collect::<Vec<_>>()),
             law: L::gather(runs, width),
             gamma: first.controller.law().filter().map(splat3),
             u_max: voltage_limits(runs, width),
@@ -471,13 +472,16 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
         };
         self.x = x_next;
         let runaway = self.x.runaway_lanes();
+        // Every lane observes (a finished lane's values are never read).
+        self.bm.observe(n, &e, &u_app);
         let steps = n + 1;
+        if steps < self.n_steps && !runaway.contains(&true) {
+            return;
+        }
         for (i, &diverged) in runaway.iter().enumerate().take(self.live) {
             if self.done[i] {
                 continue;
             }
-            let lane = |a: &[T; 3]| V3::new(a[0].lane(i), a[1].lane(i), a[2].lane(i));
-            self.bm[i].observe(n, &lane(&e), &lane(&u_app));
             if diverged || steps == self.n_steps {
                 let x = self.x.lane(i);
                 debug_assert_eq!(x.is_runaway(), diverged);
@@ -487,7 +491,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
                         x,
                         steps,
                         diverged,
-                        bm: self.bm[i].clone(),
+                        bm: self.bm.lane(i),
                     },
                 );
                 self.done[i] = true;
@@ -638,62 +642,43 @@ pub(super) fn kernel_derivative(
     r: &RefSample,
     tau_d: V3,
 ) -> Option<State> {
-    #[allow(clippy::too_many_arguments)]
-    fn eval<L: KernelLaw<f64, NC>, const NC: usize>(
-        law: &L,
-        plant: &PlantCoefficients,
-        gamma: Option<V3>,
+    /// The stage every law is evaluated at.
+    struct At<'a> {
+        plant: &'a PlantCoefficients,
         u_max: Option<[f64; 3]>,
         scale: f64,
-        x: &State,
-        r: &RefSample,
+        x: &'a State,
+        r: &'a RefSample,
         tau_d: V3,
-    ) -> State {
-        let xs = LaneState::<f64, NC>::gather(&[x]);
-        let gamma = gamma.map(splat3);
-        let d = match u_max {
-            None => kernel_rhs(plant, law, gamma, Unlimited, scale, &xs, r, tau_d),
-            Some(m) => kernel_rhs(plant, law, gamma, Limited(m), scale, &xs, r, tau_d),
-        };
-        d.0.lane(0)
+    }
+    impl At<'_> {
+        fn eval<L: KernelLaw<f64, NC>, const NC: usize>(&self, law: &L, gamma: Option<V3>) -> State {
+            let xs = LaneState::<f64, NC>::gather(&[self.x]);
+            let (p, gamma, r) = (self.plant, gamma.map(splat3), self.r);
+            let d = match self.u_max {
+                None => kernel_rhs(p, law, gamma, Unlimited, self.scale, &xs, r, self.tau_d),
+                Some(m) => kernel_rhs(p, law, gamma, Limited(m), self.scale, &xs, r, self.tau_d),
+            };
+            d.0.lane(0)
+        }
     }
     // The model is copied only for the laws that use it.
     fn with<L>(law: L, model: &NominalModel) -> WithModel<f64, L> {
         WithModel { law, model: *model }
     }
-    let u_max = amplifier.limited().then_some(amplifier.u_max);
+    let at = At {
+        plant,
+        u_max: amplifier.limited().then_some(amplifier.u_max),
+        scale,
+        x,
+        r,
+        tau_d,
+    };
     Some(match controller {
-        ControllerSpec::PidSmc(c) => eval(c, plant, Some(c.gamma.three().into()), u_max, scale, x, r, tau_d),
-        ControllerSpec::Ctc(c) => eval(
-            &with(*c, model),
-            plant,
-            c.filter.filter(),
-            u_max,
-            scale,
-            x,
-            r,
-            tau_d,
-        ),
-        ControllerSpec::Smc(c) => eval(
-            &with(*c, model),
-            plant,
-            c.filter.filter(),
-            u_max,
-            scale,
-            x,
-            r,
-            tau_d,
-        ),
-        ControllerSpec::Iosmc(c) => eval(
-            &with(*c, model),
-            plant,
-            c.filter.filter(),
-            u_max,
-            scale,
-            x,
-            r,
-            tau_d,
-        ),
+        ControllerSpec::PidSmc(c) => at.eval(c, Some(c.gamma.three().into())),
+        ControllerSpec::Ctc(c) => at.eval(&with(*c, model), c.filter.filter()),
+        ControllerSpec::Smc(c) => at.eval(&with(*c, model), c.filter.filter()),
+        ControllerSpec::Iosmc(c) => at.eval(&with(*c, model), c.filter.filter()),
         ControllerSpec::OpenLoop(_) => return None,
     })
 }
