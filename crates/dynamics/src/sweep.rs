@@ -212,15 +212,22 @@ pub fn run_batch_seeded(
 }
 
 /// Most samples stepped in lockstep by one thread, sharing one generator
-/// of the reference and disturbance (their states fit in L1).
-pub const LOCKSTEP_BLOCK: usize = 16;
+/// of the reference and disturbance. Each lane group steps a whole block
+/// of 64 steps on its own (`closed_loop::lockstep`), so only that block's
+/// signals (18 KB) are shared across the groups in cache; 16 samples per
+/// block made the signals 7 % of a PID-SMC sample-step (64: 2 %).
+pub const LOCKSTEP_BLOCK: usize = 64;
 
 /// Samples per block of a batch of `n` on `threads` threads: small enough
-/// to keep every thread busy, large enough to share the time signals, and
-/// whole lane groups (a block of 2 would step a half-empty group of 4).
-/// The block size does not change any result.
+/// to keep every thread busy (two blocks per thread, one on one thread),
+/// large enough to share the time signals, and whole lane groups (a block
+/// of 2 would step a half-empty group of 4). The block size does not
+/// change any result.
 fn block_size(n: usize, threads: usize) -> usize {
-    let per_thread = n / (4 * threads.max(1));
+    let per_thread = match threads {
+        0 | 1 => n,
+        t => n / (2 * t),
+    };
     per_thread.next_multiple_of(LANES).clamp(LANES, LOCKSTEP_BLOCK)
 }
 
@@ -327,7 +334,7 @@ mod tests {
     use crate::closed_loop::simulate;
 
     /// The thread count changes the block partition (130 samples: blocks
-    /// of 16, 12 and 4 at 1, 3 and 8 threads, the last block of each
+    /// of 64, 24 and 8 at 1, 3 and 8 threads, the last block of each
     /// ragged), and the rows must not change: ideal runs, and measured runs
     /// whose noise streams are fixed by the sample's index alone.
     #[test]
@@ -335,7 +342,7 @@ mod tests {
         let n = 130;
         let threads = [1, 3, 8];
         let blocks = threads.map(|t| block_size(n, t));
-        assert_eq!(blocks, [16, 12, 4]);
+        assert_eq!(blocks, [64, 24, 8]);
         assert!(blocks.iter().all(|b| n % b != 0));
         let mut ideal = Scenario::paper();
         ideal.t_final = 0.05;
