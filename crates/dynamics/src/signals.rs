@@ -165,7 +165,7 @@ impl Signals {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn rotate(&mut self) {
         rotate_all(
             self.ref_s.as_flattened_mut(),
@@ -176,12 +176,12 @@ impl Signals {
         rotate_all(&mut self.s, &mut self.c, &self.sh, &self.ch);
     }
 
-    #[inline]
+    #[inline(always)]
     fn sample(&self, n: usize) -> (RefSample, V3) {
         (self.sample_reference(), self.sample_disturbance(n))
     }
 
-    #[inline]
+    #[inline(always)]
     fn sample_reference(&self) -> RefSample {
         let mut q = [self.offset[0], self.offset[1], self.offset[2], 0.0];
         let mut qd = [0.0; 4];
@@ -201,7 +201,7 @@ impl Signals {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn sample_disturbance(&self, n: usize) -> V3 {
         let mut tau = V3::zeros();
         for ((amp, s), &on) in self.dist_amp.iter().zip(&self.s).zip(&self.on_step) {
@@ -215,7 +215,7 @@ impl Signals {
     /// The nodes of step `n` (whose start time is `n h`); leaves the
     /// generator at the start of step `n + 1`. Steps must be asked for in
     /// order.
-    #[inline]
+    #[inline(always)]
     pub fn step(&mut self, n: usize) -> Nodes {
         let (r0, d0) = if n % ANCHOR_EVERY == 0 {
             if n > 0 {
@@ -244,6 +244,26 @@ impl Signals {
     /// at `t_final`, `n = n_steps`).
     pub fn current(&self, n: usize) -> (RefSample, V3) {
         self.sample(n)
+    }
+}
+
+/// The nodes of the steps `steps` appended to `out`, as the operation
+/// that [`crate::simd::Arch::dispatch`] compiles for each instruction set
+/// (every call inlined but the re-anchoring, once per [`ANCHOR_EVERY`]
+/// steps).
+pub(crate) struct StepSignals<'a> {
+    pub(crate) signals: &'a mut Signals,
+    pub(crate) steps: std::ops::Range<usize>,
+    pub(crate) out: &'a mut Vec<Nodes>,
+}
+
+impl pulp::WithSimd for StepSignals<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        for n in self.steps {
+            self.out.push(self.signals.step(n));
+        }
     }
 }
 

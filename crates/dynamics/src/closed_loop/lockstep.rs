@@ -9,7 +9,8 @@ use crate::error::{Error, Result};
 use crate::measurement::Mode;
 use crate::real::LANES;
 use crate::scenario::Scenario;
-use crate::signals::{Nodes, Signals};
+use crate::signals::{Nodes, Signals, StepSignals};
+use crate::simd::Arch;
 
 /// Which step code advances a run.
 ///
@@ -99,11 +100,18 @@ pub(crate) fn run_lockstep(
         }
     }
     let mut block: Vec<Nodes> = Vec::with_capacity(BLOCK.min(n_steps));
+    let arch = Arch::active();
     let mut n0 = 0;
     while n0 < n_steps {
         let n1 = (n0 + BLOCK).min(n_steps);
         block.clear();
-        block.extend((n0..n1).map(|n| signals.step(n)));
+        // The block's signals on the best instruction set too (a lone
+        // run's third of a step): the same bits on every level.
+        arch.dispatch(StepSignals {
+            signals: &mut *signals,
+            steps: n0..n1,
+            out: &mut block,
+        });
         let mut any = false;
         for g in groups.iter_mut() {
             any |= g.step_block(n0, &block, runs);
