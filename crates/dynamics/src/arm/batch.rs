@@ -264,6 +264,76 @@ mod tests {
         assert_eq!(diverged, 1, "sample 2 should run away");
     }
 
+    /// The Panda's lane groups give the same bits on every SIMD level
+    /// (the level forced; `crate::simd`), and those of the samples run
+    /// alone: metrics, status and divergence time, with a partial last
+    /// group and a lane that runs away.
+    #[test]
+    fn panda_lanes_same_bits_on_every_simd_level() {
+        use crate::simd::{self, Level};
+        let _forcing = simd::tests::FORCING.lock().unwrap_or_else(|e| e.into_inner());
+        let before = simd::active();
+        let mut base = ArmScenario::standard(&library::by_name("panda").unwrap());
+        base.t_final = 0.03;
+        base.events.time = vec![0.01];
+        base.settle_time = 0.005;
+        let c = ControllerSpec::by_name("pid_smc").unwrap();
+        let n_samples = 6;
+        let mass: Vec<f64> = (0..n_samples).map(|i| 2.0 + 0.15 * i as f64).collect();
+        let q0: Vec<f64> = (0..n_samples)
+            .map(|i| if i == 1 { 9999.9 } else { base.initial_q[3] })
+            .collect();
+        let qd0: Vec<f64> = (0..n_samples).map(|i| if i == 1 { 1e4 } else { 0.0 }).collect();
+        let paths = [
+            "robot.mass[3]".to_string(),
+            "initial.q[3]".into(),
+            "initial.qd[3]".into(),
+        ];
+        let ov = Overrides::new(&base, &paths, vec![mass, q0, qd0], n_samples).unwrap();
+        type Out = (Status, Option<u64>, Vec<Vec<u64>>);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let rows = |level: Level| -> Vec<Out> {
+            simd::force(level).unwrap();
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+            pool.install(|| run_arm_batch(&base, &c, &ov, 1e-4, false, None, 0, 0))
+                .iter()
+                .map(|r| {
+                    let m = r.metrics.iter().map(|v| bits(v)).collect();
+                    (r.status, r.diverged_at.map(f64::to_bits), m)
+                })
+                .collect()
+        };
+        let mut opts = SimOptions::new(1e-4);
+        opts.check_stability = false;
+        let alone: Vec<Out> = (0..n_samples)
+            .map(|i| {
+                let o = simulate_arm(&ov.scenario(&base, i).unwrap(), &c, &opts).unwrap();
+                let m = [&o.iae, &o.isv, &o.max_error, &o.chattering];
+                (
+                    o.status,
+                    o.diverged_at.map(f64::to_bits),
+                    m.iter().map(|v| bits(v)).collect(),
+                )
+            })
+            .collect();
+        assert_eq!(alone[1].0, Status::Diverged);
+        assert_eq!(alone[0].0, Status::Ok);
+        for level in [Level::Baseline, Level::V3] {
+            if !level.available() {
+                continue;
+            }
+            let got = rows(level);
+            for (i, (g, a)) in got.iter().zip(&alone).enumerate() {
+                assert_eq!(g.0, a.0, "sample {i} on {level}");
+                assert_eq!(g.1, a.1, "sample {i} on {level}");
+                if a.0 == Status::Ok {
+                    assert_eq!(g.2, a.2, "sample {i} on {level}");
+                }
+            }
+        }
+        simd::force(before).unwrap();
+    }
+
     /// JSON gives the scenario back exactly (library robots, a changed
     /// path, an infinite and a finite voltage limit).
     #[test]

@@ -20,6 +20,7 @@ use crate::error::{Error, Result};
 use crate::measurement::Mode;
 use crate::multibody::tree::{aba, Kinematics, RigidInertia, TreeWork};
 use crate::real::{Lane, Lanes, Real, LANES};
+use crate::simd::Arch;
 
 /// The lane-group run of `scs` (at most [`LANES`]) under `controller`,
 /// one result per sample; each equals `simulate_arm(sc, controller, opts)`
@@ -126,6 +127,8 @@ struct Lp<'a> {
 impl Lp<'_> {
     /// [`super::run`]'s `Loop::eval` for PID-SMC (behind its filter), lane
     /// by lane: the same operations in the same order.
+    // Always inlined, into `Group::stage_body` (see there).
+    #[inline(always)]
     fn eval(&mut self, plant: &Plant, x: &[Lanes], r: [&[Lanes]; 3], tau_d: &[Lanes], dx: &mut [Lanes]) {
         let n = self.n;
         let (q, rest) = x.split_at(n);
@@ -280,7 +283,181 @@ impl LaneNodes {
     }
 }
 
+/// The RK4 stages of a step as `(node, c, weight)`: stage `s` is evaluated
+/// at `x + c k_{s-1}` (stage 0 at `x` itself) and enters the sum as
+/// `sum + weight k_s` (stage 0: `sum = k_1`), so the sum is
+/// `((k1 + 2 k2) + 2 k3) + 1 k4`, the lone run's order.
+const STAGES: [(usize, f64, f64); 4] = [(0, 0.0, 1.0), (1, 0.5, 2.0), (1, 0.5, 2.0), (2, 1.0, 1.0)];
+
+/// A lane group's state between steps: everything [`Group::step`] reads
+/// and writes.
+struct Group<'g, 'a> {
+    arch: Arch,
+    group: &'g [(&'a ArmScenario, &'a Setup)],
+    s0: &'a Setup,
+    n: usize,
+    dt: f64,
+    n_steps: usize,
+    lp: Lp<'g>,
+    plants: &'g [Plant],
+    x: Vec<Lanes>,
+    /// The current stage's derivative, the weighted sum of the stages so
+    /// far, the current stage's state.
+    k: Vec<Lanes>,
+    sum: Vec<Lanes>,
+    tmp: Vec<Lanes>,
+    metrics: Vec<LaneMetrics>,
+    nodes: LaneNodes,
+    active: Vec<bool>,
+    phase: usize,
+    /// One lane's `e`, `u_app` and state.
+    e: Vec<f64>,
+    ua: Vec<f64>,
+    xl: Vec<f64>,
+}
+
+impl Group<'_, '_> {
+    /// Step `step` (`step == n_steps`: only the boundary at `t_final`, its
+    /// metrics); returns whether a lane still runs.
+    fn step(&mut self, step: usize) -> bool {
+        let last = step == self.n_steps;
+        let s0 = self.s0;
+        while self.phase + 1 < s0.phases.len() && s0.phases[self.phase + 1].0 <= step {
+            self.phase += 1;
+        }
+        for (a, &s) in self.active.iter_mut().zip(&s0.on_step) {
+            *a = step >= s;
+        }
+        if last {
+            self.nodes.last(self.group, step as f64 * self.dt, &self.active);
+        } else {
+            self.nodes.step(self.group, step, self.dt, &self.active);
+        }
+        self.stage(0);
+        let in_window = step >= s0.settle_step || last;
+        observe(
+            &mut self.metrics,
+            &self.nodes.r[0][0],
+            &self.x,
+            &self.lp.u_app,
+            in_window,
+            (&mut self.e, &mut self.ua),
+        );
+        if last {
+            return false;
+        }
+        for s in 1..STAGES.len() {
+            self.stage(s);
+        }
+        let sixth = Lanes::splat(self.dt / 6.0);
+        for (x, &d) in self.x.iter_mut().zip(&self.sum) {
+            *x = *x + sixth * d;
+        }
+        check_runaway(&mut self.metrics, &self.x, &mut self.xl, self.n, step)
+    }
+
+    /// RK4 stage `s` of the step on the group's instruction set: one
+    /// dispatch per stage, and this function not inlined, so that each
+    /// level has one copy of `Lp::eval` and `aba` (a dispatched block of
+    /// steps inlined them once per stage and multiplied the crate's build
+    /// time).
+    #[inline(never)]
+    fn stage(&mut self, s: usize) {
+        self.arch.dispatch(Stage { group: self, s });
+    }
+
+    /// [`Group::stage`]'s work: the stage's state, its derivative into
+    /// `k`, and the weighted sum.
+    // Always inlined, into `Stage::with_simd`, so that it is compiled for
+    // each instruction set (`crate::simd`).
+    #[inline(always)]
+    fn stage_body(&mut self, s: usize) {
+        let (node, c, w) = STAGES[s];
+        let plant = &self.plants[self.phase];
+        let input: &[Lanes] = if s == 0 {
+            &self.x
+        } else {
+            // (The lone run's steps: 0.5 * dt, and 1.0 * dt = dt.)
+            let c = Lanes::splat(c * self.dt);
+            for ((o, &x), &k) in self.tmp.iter_mut().zip(&self.x).zip(&self.k) {
+                *o = x + c * k;
+            }
+            &self.tmp
+        };
+        self.lp.eval(
+            plant,
+            input,
+            self.nodes.r(node),
+            &self.nodes.tau_d[node],
+            &mut self.k,
+        );
+        if s == 0 {
+            self.sum.copy_from_slice(&self.k);
+        } else {
+            let w = Lanes::splat(w);
+            for (o, &k) in self.sum.iter_mut().zip(&self.k) {
+                *o = *o + w * k;
+            }
+        }
+    }
+}
+
+/// The metrics of the lanes still running at a step boundary.
+fn observe(
+    metrics: &mut [LaneMetrics],
+    r: &[Lanes],
+    x: &[Lanes],
+    u_app: &[Lanes],
+    in_window: bool,
+    (e, ua): (&mut [f64], &mut [f64]),
+) {
+    for (l, m) in metrics.iter_mut().enumerate() {
+        if m.diverged.is_none() {
+            for i in 0..e.len() {
+                e[i] = r[i].0[l] - x[i].0[l];
+                ua[i] = u_app[i].0[l];
+            }
+            m.observe(in_window, e, ua);
+        }
+    }
+}
+
+/// Marks the lanes whose state ran away at step `step`; returns whether
+/// a lane still runs.
+fn check_runaway(metrics: &mut [LaneMetrics], x: &[Lanes], xl: &mut [f64], n: usize, step: usize) -> bool {
+    let mut live = false;
+    for (l, m) in metrics.iter_mut().enumerate() {
+        if m.diverged.is_none() {
+            for (o, v) in xl.iter_mut().zip(x) {
+                *o = v.0[l];
+            }
+            if runaway(xl, n) {
+                m.diverged = Some(step + 1);
+            } else {
+                live = true;
+            }
+        }
+    }
+    live
+}
+
+/// One RK4 stage of a [`Group`], as the operation that [`Arch::dispatch`]
+/// compiles for each instruction set.
+struct Stage<'b, 'g, 'a> {
+    group: &'b mut Group<'g, 'a>,
+    s: usize,
+}
+
+impl pulp::WithSimd for Stage<'_, '_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.group.stage_body(self.s);
+    }
+}
+
 fn run_group(group: &[(&ArmScenario, &Setup)], opts: &SimOptions) -> Vec<Result<ArmOutput>> {
+    let arch = Arch::active();
     let (sc0, s0) = group[0];
     let n = sc0.dof();
     let width = group.len();
@@ -340,7 +517,7 @@ fn run_group(group: &[(&ArmScenario, &Setup)], opts: &SimOptions) -> Vec<Result<
         x[n + i] = lanes_of(group, |sc, _| sc.initial_qd[i]);
     }
     // (PID-SMC's initial integral state is 0, as `ArmLaw::initial_state`.)
-    let mut lp = Lp {
+    let lp = Lp {
         n,
         kin: &kin,
         gains: &gains,
@@ -353,21 +530,34 @@ fn run_group(group: &[(&ArmScenario, &Setup)], opts: &SimOptions) -> Vec<Result<
         tau: vec![Lanes::splat(0.0); n],
     };
     let z = || vec![Lanes::splat(0.0); len];
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (z(), z(), z(), z(), z());
-    let mut metrics: Vec<LaneMetrics> = (0..width)
-        .map(|_| LaneMetrics {
-            max_error: vec![0.0; n],
-            variation: vec![0.0; n],
-            prev_u: None,
-            diverged: None,
-        })
-        .collect();
-    let mut nodes = LaneNodes::new(group, n);
-    let mut active = vec![false; s0.on_step.len()];
-    let mut phase = 0;
-    let (mut e, mut ua, mut xl) = (vec![0.0; n], vec![0.0; n], vec![0.0; len]);
-    let (half, sixth) = (Lanes::splat(0.5 * dt), Lanes::splat(dt / 6.0));
-    let (full, two) = (Lanes::splat(dt), Lanes::splat(2.0));
+    let mut g = Group {
+        arch,
+        group,
+        s0,
+        n,
+        dt,
+        n_steps,
+        lp,
+        plants: &plants,
+        x,
+        k: z(),
+        sum: z(),
+        tmp: z(),
+        metrics: (0..width)
+            .map(|_| LaneMetrics {
+                max_error: vec![0.0; n],
+                variation: vec![0.0; n],
+                prev_u: None,
+                diverged: None,
+            })
+            .collect(),
+        nodes: LaneNodes::new(group, n),
+        active: vec![false; s0.on_step.len()],
+        phase: 0,
+        e: vec![0.0; n],
+        ua: vec![0.0; n],
+        xl: vec![0.0; len],
+    };
     for step in 0..n_steps {
         if step % 1024 == 0 {
             if let Some(stop) = opts.interrupt {
@@ -376,80 +566,16 @@ fn run_group(group: &[(&ArmScenario, &Setup)], opts: &SimOptions) -> Vec<Result<
                 }
             }
         }
-        while phase + 1 < s0.phases.len() && s0.phases[phase + 1].0 <= step {
-            phase += 1;
-        }
-        for (a, &s) in active.iter_mut().zip(&s0.on_step) {
-            *a = step >= s;
-        }
-        nodes.step(group, step, dt, &active);
-        let plant = &plants[phase];
-        lp.eval(plant, &x, nodes.r(0), &nodes.tau_d[0], &mut k1);
-        let in_window = step >= s0.settle_step || step == n_steps;
-        for (l, m) in metrics.iter_mut().enumerate() {
-            if m.diverged.is_none() {
-                for i in 0..n {
-                    e[i] = nodes.r[0][0][i].0[l] - x[i].0[l];
-                    ua[i] = lp.u_app[i].0[l];
-                }
-                m.observe(in_window, &e, &ua);
-            }
-        }
-        for (o, (a, b)) in tmp.iter_mut().zip(x.iter().zip(&k1)) {
-            *o = *a + half * *b;
-        }
-        lp.eval(plant, &tmp, nodes.r(1), &nodes.tau_d[1], &mut k2);
-        for (o, (a, b)) in tmp.iter_mut().zip(x.iter().zip(&k2)) {
-            *o = *a + half * *b;
-        }
-        lp.eval(plant, &tmp, nodes.r(1), &nodes.tau_d[1], &mut k3);
-        for (o, (a, b)) in tmp.iter_mut().zip(x.iter().zip(&k3)) {
-            *o = *a + full * *b;
-        }
-        lp.eval(plant, &tmp, nodes.r(2), &nodes.tau_d[2], &mut k4);
-        for i in 0..len {
-            let sum = k1[i] + two * k2[i] + two * k3[i] + k4[i];
-            x[i] = x[i] + sixth * sum;
-        }
-        let mut live = false;
-        for (l, m) in metrics.iter_mut().enumerate() {
-            if m.diverged.is_none() {
-                for (o, v) in xl.iter_mut().zip(&x) {
-                    *o = v.0[l];
-                }
-                if runaway(&xl, n) {
-                    m.diverged = Some(step + 1);
-                } else {
-                    live = true;
-                }
-            }
-        }
-        if !live {
+        if !g.step(step) {
             break;
         }
     }
     // The boundary at t_final for the lanes still running.
-    if metrics.iter().any(|m| m.diverged.is_none()) {
-        let t = n_steps as f64 * dt;
-        while phase + 1 < s0.phases.len() && s0.phases[phase + 1].0 <= n_steps {
-            phase += 1;
-        }
-        for (a, &s) in active.iter_mut().zip(&s0.on_step) {
-            *a = n_steps >= s;
-        }
-        nodes.last(group, t, &active);
-        lp.eval(&plants[phase], &x, nodes.r(0), &nodes.tau_d[0], &mut k1);
-        for (l, m) in metrics.iter_mut().enumerate() {
-            if m.diverged.is_none() {
-                for i in 0..n {
-                    e[i] = nodes.r[0][0][i].0[l] - x[i].0[l];
-                    ua[i] = lp.u_app[i].0[l];
-                }
-                m.observe(true, &e, &ua);
-            }
-        }
+    if g.metrics.iter().any(|m| m.diverged.is_none()) {
+        g.step(n_steps);
     }
-    metrics
+    let x = &g.x;
+    g.metrics
         .into_iter()
         .enumerate()
         .map(|(l, m)| {
