@@ -10,13 +10,13 @@
 #                                     and run scripts/smoke.py there
 #
 # An sdist is built from scratch by pip in its own build environment, in the
-# quick-to-build `ci` cargo profile (SDIST_BUILD_ARGS): the same sources and
-# features as the release profile, without fat LTO, so CI proves the sdist is
-# complete and compiles without paying a second full-LTO build.
+# unoptimised `smoke` cargo profile (SDIST_BUILD_ARGS): the same sources and
+# features as the release profile, without LLVM's optimisation, so CI proves
+# the sdist is complete and compiles without paying a second optimised build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-SDIST_BUILD_ARGS=${SDIST_BUILD_ARGS:---profile ci --locked}
+SDIST_BUILD_ARGS=${SDIST_BUILD_ARGS:---profile smoke --locked}
 
 usage() {
   sed -n '2,15p' "$0" >&2

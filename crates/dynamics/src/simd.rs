@@ -229,6 +229,23 @@ impl Arch {
     }
 }
 
+/// `op` on `simd`'s instruction set in a function of its own, not inlined
+/// into its caller.
+///
+/// Code compiled for an instruction set must be inlined into a function
+/// that has its target features (a call out of it runs baseline code), so
+/// a dispatched kernel inlines everything it calls. A large kernel (the
+/// tree's forward dynamics inside an RK4 stage) then makes one function so
+/// large that LLVM's loop passes, whose cost grows with the function's
+/// size, took most of the crate's build time. This cuts it: for
+/// x86-64-v3 the body lands in pulp's target-feature function, which this
+/// baseline wrapper cannot inline, and for the baseline in the wrapper
+/// itself. Either way it is a separate function on the caller's level.
+#[inline(never)]
+pub(crate) fn outlined<S: pulp::Simd, Op: pulp::WithSimd>(simd: S, op: Op) -> Op::Output {
+    simd.vectorize(op)
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;

@@ -129,7 +129,15 @@ impl Lp<'_> {
     /// by lane: the same operations in the same order.
     // Always inlined, into `Group::stage_body` (see there).
     #[inline(always)]
-    fn eval(&mut self, plant: &Plant, x: &[Lanes], r: [&[Lanes]; 3], tau_d: &[Lanes], dx: &mut [Lanes]) {
+    fn eval<S: pulp::Simd>(
+        &mut self,
+        simd: S,
+        plant: &Plant,
+        x: &[Lanes],
+        r: [&[Lanes]; 3],
+        tau_d: &[Lanes],
+        dx: &mut [Lanes],
+    ) {
         let n = self.n;
         let (q, rest) = x.split_at(n);
         let (qd, rest) = rest.split_at(n);
@@ -152,6 +160,7 @@ impl Lp<'_> {
             self.tau[i] = tpv[i] * self.u_app[i] - fric - damping[i] * qd[i] - tau_d[i];
         }
         aba(
+            simd,
             self.kin,
             &plant.bodies,
             &mut self.ws,
@@ -371,7 +380,7 @@ impl Group<'_, '_> {
     // Always inlined, into `Stage::with_simd`, so that it is compiled for
     // each instruction set (`crate::simd`).
     #[inline(always)]
-    fn stage_body(&mut self, s: usize) {
+    fn stage_body<S: pulp::Simd>(&mut self, simd: S, s: usize) {
         let (node, c, w) = STAGES[s];
         let plant = &self.plants[self.phase];
         let input: &[Lanes] = if s == 0 {
@@ -385,6 +394,7 @@ impl Group<'_, '_> {
             &self.tmp
         };
         self.lp.eval(
+            simd,
             plant,
             input,
             self.nodes.r(node),
@@ -451,8 +461,8 @@ struct Stage<'b, 'g, 'a> {
 impl pulp::WithSimd for Stage<'_, '_, '_> {
     type Output = ();
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        self.group.stage_body(self.s);
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        self.group.stage_body(simd, self.s);
     }
 }
 

@@ -160,6 +160,17 @@ impl Model {
                 .iter()
                 .map(|b| super::tree::RigidInertia::of(&b.inertia)),
         );
-        super::tree::aba(&ws.kin, &ws.bodies, &mut ws.tree, q, qd, tau, armature, qdd);
+        // A lone f64 run is not dispatched: the baseline.
+        super::tree::aba(
+            pulp::Scalar::new(),
+            &ws.kin,
+            &ws.bodies,
+            &mut ws.tree,
+            q,
+            qd,
+            tau,
+            armature,
+            qdd,
+        );
     }
 }

@@ -28,6 +28,7 @@
 
 use super::model::{Joint, JointKind, Model};
 use crate::real::{build, Real};
+use crate::simd::outlined;
 
 /// A 3-vector.
 type V3<T> = [T; 3];
@@ -761,10 +762,15 @@ macro_rules! by_axis {
 /// `qdd = (M + diag(armature))^-1 (tau - C qd - G)` into `qdd`.
 ///
 /// `bodies[i]` is body `i`'s inertia; every slice has [`Kinematics::dof`]
-/// entries, `ws` is sized for them.
+/// entries, `ws` is sized for them. Each of the three passes runs on
+/// `simd`'s instruction set in a function of its own
+/// ([`crate::simd::outlined`]): inlined into one RK4 stage they made a
+/// function so large that building it took most of the crate's build
+/// time; three calls per evaluation cost nothing beside the passes.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(crate) fn aba<T: Real>(
+pub(crate) fn aba<S: pulp::Simd, T: Real>(
+    simd: S,
     kin: &Kinematics,
     bodies: &[RigidInertia<T>],
     ws: &mut TreeWork<T>,
@@ -774,31 +780,63 @@ pub(crate) fn aba<T: Real>(
     armature: Option<&[T]>,
     qdd: &mut [T],
 ) {
-    let n = kin.dof();
+    let mut args = Aba {
+        kin,
+        bodies,
+        ws,
+        q,
+        qd,
+        tau,
+        armature,
+        qdd,
+    };
+    outlined(simd, Pass::<_, 0>(&mut args));
+    outlined(simd, Pass::<_, 1>(&mut args));
+    outlined(simd, Pass::<_, 2>(&mut args));
+}
+
+/// The arguments of [`aba`], shared by its passes.
+struct Aba<'a, T> {
+    kin: &'a Kinematics,
+    bodies: &'a [RigidInertia<T>],
+    ws: &'a mut TreeWork<T>,
+    q: &'a [T],
+    qd: &'a [T],
+    tau: &'a [T],
+    armature: Option<&'a [T]>,
+    qdd: &'a mut [T],
+}
+
+/// Pass `P` of [`aba`] (0: placements and velocities, 1: articulated
+/// inertias, joint by joint, 2: accelerations), as an operation [`outlined`] compiles for
+/// an instruction set.
+struct Pass<'b, 'a, T, const P: usize>(&'b mut Aba<'a, T>);
+
+impl<T: Real, const P: usize> pulp::WithSimd for Pass<'_, '_, T, P> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        match P {
+            0 => forward_pass(self.0),
+            1 => backward_pass(simd, self.0),
+            _ => acceleration_pass(self.0),
+        }
+    }
+}
+
+/// [`aba`]'s first pass: placements, velocities, `c_i`, `I^A_i = I_i`,
+/// `p^A_i`.
+#[inline(always)]
+fn forward_pass<T: Real>(args: &mut Aba<'_, T>) {
+    let n = args.kin.dof();
     // Every slice cut to n up front, so the loops below index without
     // bounds checks (only the parents' indices are checked).
-    let joints = &kin.joints[..n];
-    let (bodies, q, qd, tau) = (&bodies[..n], &q[..n], &qd[..n], &tau[..n]);
-    let qdd = &mut qdd[..n];
-    let armature = armature.map(|x| &x[..n]);
-    let TreeWork {
-        rot,
-        sc,
-        trans,
-        v: vel,
-        c: bias_acc,
-        ia: art,
-        pa: bias,
-        uu: big_u,
-        d: big_d,
-        u: small_u,
-        a: acc,
-    } = ws;
-    let (rot, trans, vel, bias_acc) = (&mut rot[..n], &mut trans[..n], &mut vel[..n], &mut bias_acc[..n]);
-    let sc = &mut sc[..n];
-    let (art, bias, big_u) = (&mut art[..n], &mut bias[..n], &mut big_u[..n]);
-    let (big_d, small_u, acc) = (&mut big_d[..n], &mut small_u[..n], &mut acc[..n]);
-    // Forward: placements, velocities, c_i, I^A_i = I_i, p^A_i.
+    let joints = &args.kin.joints[..n];
+    let (bodies, q, qd) = (&args.bodies[..n], &args.q[..n], &args.qd[..n]);
+    let ws = &mut *args.ws;
+    let (rot, trans, sc) = (&mut ws.rot[..n], &mut ws.trans[..n], &mut ws.sc[..n]);
+    let (vel, bias_acc) = (&mut ws.v[..n], &mut ws.c[..n]);
+    let (art, bias) = (&mut ws.ia[..n], &mut ws.pa[..n]);
     for i in 0..n {
         let j = &joints[i];
         by_axis!(j.axis, |ax| {
@@ -818,52 +856,91 @@ pub(crate) fn aba<T: Real>(
             vel[i] = v;
         });
     }
-    // Backward: U, D, u; the articulated inertia and bias to the parent
-    // (in place: I^A_i is not needed once U and D are taken).
-    for i in (0..n).rev() {
-        let j = &joints[i];
-        by_axis!(j.axis, |ax| {
-            let (head, tail) = art.split_at_mut(i);
-            let ia = &mut tail[0];
-            let uu = ia_times_s(&ax, ia);
-            let d = s_dot(&ax, &uu) + armature.map_or(T::splat(0.0), |a| a[i]);
-            let u = tau[i] - s_dot(&ax, &bias[i]);
-            big_u[i] = uu;
-            big_d[i] = d;
-            small_u[i] = u;
-            if let Some(pi) = j.parent {
-                let ud: V6<T> = build(|e| uu[e] / d);
-                // I^a = I^A - U U^T / D, a symmetric rank-1 update of the blocks.
-                ia.a[0] = ia.a[0] - uu[0] * ud[0];
-                ia.a[1] = ia.a[1] - uu[0] * ud[1];
-                ia.a[2] = ia.a[2] - uu[0] * ud[2];
-                ia.a[3] = ia.a[3] - uu[1] * ud[1];
-                ia.a[4] = ia.a[4] - uu[1] * ud[2];
-                ia.a[5] = ia.a[5] - uu[2] * ud[2];
-                for e in 0..9 {
-                    ia.b[e] = ia.b[e] - uu[e / 3] * ud[3 + e % 3];
-                }
-                ia.c[0] = ia.c[0] - uu[3] * ud[3];
-                ia.c[1] = ia.c[1] - uu[3] * ud[4];
-                ia.c[2] = ia.c[2] - uu[3] * ud[5];
-                ia.c[3] = ia.c[3] - uu[4] * ud[4];
-                ia.c[4] = ia.c[4] - uu[4] * ud[5];
-                ia.c[5] = ia.c[5] - uu[5] * ud[5];
-                // p^a = p^A + I^a c + U u / D
-                let ic = articulated_mul(ia, &bias_acc[i]);
-                let pa: V6<T> = build(|e| bias[i][e] + ic[e] + ud[e] * u);
-                let (r, p) = (&rot[i], &trans[i]);
-                let rotated = rotate_articulated(&ax, j, r, &sc[i], ia);
-                add_articulated_to_parent(p, j.at_origin, &rotated, &mut head[pi]);
-                let fp = force_to_parent(r, p, j.at_origin, &pa);
-                for e in 0..6 {
-                    bias[pi][e] = bias[pi][e] + fp[e];
-                }
-            }
-        });
+}
+
+/// [`aba`]'s second pass: `U`, `D`, `u`; the articulated inertia and bias
+/// to the parent (in place: `I^A_i` is not needed once `U` and `D` are
+/// taken). Each joint in a function of its own, specialised for its axis
+/// ([`BackwardJoint`]): the four specialisations in one function were
+/// still the largest function of the crate's build.
+#[inline(always)]
+fn backward_pass<S: pulp::Simd, T: Real>(simd: S, args: &mut Aba<'_, T>) {
+    for i in (0..args.kin.dof()).rev() {
+        match args.kin.joints[i].axis {
+            Axis::RevUnit(0) => outlined(simd, BackwardJoint::<_, 0>(args, i)),
+            Axis::RevUnit(1) => outlined(simd, BackwardJoint::<_, 1>(args, i)),
+            Axis::RevUnit(2) => outlined(simd, BackwardJoint::<_, 2>(args, i)),
+            _ => outlined(simd, BackwardJoint::<_, 3>(args, i)),
+        }
     }
-    // Forward: accelerations (gravity as the base acceleration -g).
-    let g = kin.gravity;
+}
+
+/// Joint `.1` of [`backward_pass`], for a revolute joint about `e_K`
+/// (`K < 3`) or any other joint (`K = 3`).
+struct BackwardJoint<'b, 'a, T, const K: usize>(&'b mut Aba<'a, T>, usize);
+
+impl<T: Real, const K: usize> pulp::WithSimd for BackwardJoint<'_, '_, T, K> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let BackwardJoint(args, i) = self;
+        let n = args.kin.dof();
+        let j = &args.kin.joints[i];
+        let ax = if K < 3 { Axis::RevUnit(K) } else { j.axis };
+        let ws = &mut *args.ws;
+        let (head, tail) = ws.ia[..n].split_at_mut(i);
+        let ia = &mut tail[0];
+        let bias = &mut ws.pa[..n];
+        let uu = ia_times_s(&ax, ia);
+        let d = s_dot(&ax, &uu) + args.armature.map_or(T::splat(0.0), |a| a[i]);
+        let u = args.tau[i] - s_dot(&ax, &bias[i]);
+        ws.uu[i] = uu;
+        ws.d[i] = d;
+        ws.u[i] = u;
+        if let Some(pi) = j.parent {
+            let ud: V6<T> = build(|e| uu[e] / d);
+            // I^a = I^A - U U^T / D, a symmetric rank-1 update of the blocks.
+            ia.a[0] = ia.a[0] - uu[0] * ud[0];
+            ia.a[1] = ia.a[1] - uu[0] * ud[1];
+            ia.a[2] = ia.a[2] - uu[0] * ud[2];
+            ia.a[3] = ia.a[3] - uu[1] * ud[1];
+            ia.a[4] = ia.a[4] - uu[1] * ud[2];
+            ia.a[5] = ia.a[5] - uu[2] * ud[2];
+            for e in 0..9 {
+                ia.b[e] = ia.b[e] - uu[e / 3] * ud[3 + e % 3];
+            }
+            ia.c[0] = ia.c[0] - uu[3] * ud[3];
+            ia.c[1] = ia.c[1] - uu[3] * ud[4];
+            ia.c[2] = ia.c[2] - uu[3] * ud[5];
+            ia.c[3] = ia.c[3] - uu[4] * ud[4];
+            ia.c[4] = ia.c[4] - uu[4] * ud[5];
+            ia.c[5] = ia.c[5] - uu[5] * ud[5];
+            // p^a = p^A + I^a c + U u / D
+            let ic = articulated_mul(ia, &ws.c[i]);
+            let pa: V6<T> = build(|e| bias[i][e] + ic[e] + ud[e] * u);
+            let (r, p) = (&ws.rot[i], &ws.trans[i]);
+            let rotated = rotate_articulated(&ax, j, r, &ws.sc[i], ia);
+            add_articulated_to_parent(p, j.at_origin, &rotated, &mut head[pi]);
+            let fp = force_to_parent(r, p, j.at_origin, &pa);
+            for e in 0..6 {
+                bias[pi][e] = bias[pi][e] + fp[e];
+            }
+        }
+    }
+}
+
+/// [`aba`]'s last pass: the accelerations (gravity as the base
+/// acceleration `-g`), `qdd`.
+#[inline(always)]
+fn acceleration_pass<T: Real>(args: &mut Aba<'_, T>) {
+    let n = args.kin.dof();
+    let joints = &args.kin.joints[..n];
+    let qdd = &mut args.qdd[..n];
+    let ws = &mut *args.ws;
+    let (rot, trans, bias_acc) = (&ws.rot[..n], &ws.trans[..n], &ws.c[..n]);
+    let (big_u, big_d, small_u) = (&ws.uu[..n], &ws.d[..n], &ws.u[..n]);
+    let acc = &mut ws.a[..n];
+    let g = args.kin.gravity;
     let a0: V6<T> = [
         k(0.0),
         k(0.0),
