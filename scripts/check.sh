@@ -96,7 +96,7 @@ python scripts/release_check.py
 step "the release wheel in a fresh venv, no Rust toolchain on PATH"
 bash scripts/dist.sh smoke "$wheel"
 
-step "the sdist, built from scratch in a fresh venv (ci cargo profile), smoke test"
+step "the sdist, built from scratch in a fresh venv (unoptimised smoke cargo profile), smoke test"
 bash scripts/dist.sh sdist dist
 bash scripts/dist.sh smoke dist/pidsmc-*.tar.gz
 
