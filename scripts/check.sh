@@ -60,7 +60,8 @@ mypy
 step "stubtest"
 python -m mypy.stubtest pidsmc._core
 step "pytest"
-pytest -q
+# -n auto: one worker per core (pytest-xdist); every test is independent
+pytest -q -n auto
 
 step "benchmarks, short profiles (smoke: they build and run; compare.py fails if a baseline disagrees with pidsmc)"
 bench_out=$(mktemp -d)

@@ -247,7 +247,13 @@ BAD_STATES: list[tuple[Callable[[], Any], str | tuple[str, ...]]] = [
 ]
 
 
-@pytest.mark.parametrize(("call", "parameter"), BAD_STATES, ids=repr)
+# ids by position and parameter, not by the lambdas' reprs (addresses differ
+# between processes, which pytest-xdist's workers must agree on)
+@pytest.mark.parametrize(
+    ("call", "parameter"),
+    BAD_STATES,
+    ids=[f"{i}-{parameter}" for i, (_, parameter) in enumerate(BAD_STATES)],
+)
 def test_non_finite_state(call: Callable[[], Any], parameter: str | tuple[str, ...]) -> None:
     raises_named(call, ParameterError, parameter)
 

@@ -1,8 +1,9 @@
 //! Criterion benches of the core, through its public API only.
 //!
 //! Run from the repository root with `cargo bench` (the full profile), or
-//! `PIDSMC_BENCH_QUICK=1 cargo bench` for the short CI profile: 1 s
-//! measurement, 10 samples, 0.5 s warm-up, and shorter horizons.
+//! `PIDSMC_BENCH_QUICK=1 cargo bench` for the short CI profile (a smoke
+//! test: they build and run): 0.5 s measurement, 10 samples, 0.2 s
+//! warm-up, and shorter horizons.
 //!
 //! | group | what one iteration is | throughput unit |
 //! |---|---|---|
@@ -35,9 +36,9 @@ fn quick() -> bool {
 fn config() -> Criterion {
     let c = Criterion::default();
     if quick() {
-        c.measurement_time(Duration::from_secs(1))
+        c.measurement_time(Duration::from_millis(500))
             .sample_size(10)
-            .warm_up_time(Duration::from_millis(500))
+            .warm_up_time(Duration::from_millis(200))
     } else {
         c
     }
