@@ -82,6 +82,16 @@ pub fn rk4_step_stages<S: RkState, A>(f: &mut impl Stages<S, A>, x: &S, h: f64) 
     (x.add_scaled(h / 6.0, &sum), out)
 }
 
+/// RK4's stages as `(node, c, weight)`: stage `s` is evaluated at node
+/// `node` (0: `t`, 1: `t + h/2`, 2: `t + h`) and state `x + c h k_{s-1}`
+/// (stage 0 at `x` itself) and enters the sum as `sum + weight k_s` (stage
+/// 0: `sum = k_1`), so the sum is `((k1 + 2 k2) + 2 k3) + 1 k4`, the
+/// order of [`rk4_step_stages`] (`1 k4` is `k4` and `1 h` is `h`
+/// exactly). Every looped form of RK4 in the crate steps through this
+/// table.
+pub(crate) const STAGES: [(usize, f64, f64); 4] =
+    [(0, 0.0, 1.0), (1, 0.5, 2.0), (1, 0.5, 2.0), (2, 1.0, 1.0)];
+
 /// [`rk4_step_stages`] with its last three stages in a loop: one inlined
 /// copy of the right-hand side for them instead of three. The operations,
 /// and so the bits, are the same. The lane kernel is compiled for every
@@ -93,9 +103,8 @@ pub fn rk4_step_looped<S: RkState, A>(f: &mut impl Stages<S, A>, x: &S, h: f64) 
     let (k1, out) = f.at(0, x);
     let mut k = k1;
     let mut sum = k1;
-    // (node, the step to the stage's state, the stage's weight)
-    for (node, c, w) in [(1, 0.5 * h, 2.0), (1, 0.5 * h, 2.0), (2, h, 1.0)] {
-        let (ks, _) = f.at(node, &x.add_scaled(c, &k));
+    for &(node, c, w) in &STAGES[1..] {
+        let (ks, _) = f.at(node, &x.add_scaled(c * h, &k));
         sum = sum.add_scaled(w, &ks);
         k = ks;
     }

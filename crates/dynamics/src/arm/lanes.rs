@@ -17,6 +17,7 @@ use super::scenario::ArmScenario;
 use crate::closed_loop::{SimOptions, Status};
 use crate::controllers::ControllerSpec;
 use crate::error::{Error, Result};
+use crate::integrator::STAGES;
 use crate::measurement::Mode;
 use crate::multibody::tree::{aba, Kinematics, RigidInertia, TreeWork};
 use crate::real::{Lane, Lanes, Real, LANES};
@@ -291,12 +292,6 @@ impl LaneNodes {
         [a, b, c]
     }
 }
-
-/// The RK4 stages of a step as `(node, c, weight)`: stage `s` is evaluated
-/// at `x + c k_{s-1}` (stage 0 at `x` itself) and enters the sum as
-/// `sum + weight k_s` (stage 0: `sum = k_1`), so the sum is
-/// `((k1 + 2 k2) + 2 k3) + 1 k4`, the lone run's order.
-const STAGES: [(usize, f64, f64); 4] = [(0, 0.0, 1.0), (1, 0.5, 2.0), (1, 0.5, 2.0), (2, 1.0, 1.0)];
 
 /// A lane group's state between steps: everything [`Group::step`] reads
 /// and writes.

@@ -14,6 +14,7 @@ use super::scenario::ArmScenario;
 use crate::closed_loop::{SimOptions, Status, RUNAWAY_Q, RUNAWAY_QD};
 use crate::controllers::ControllerSpec;
 use crate::error::{Error, Result};
+use crate::integrator::STAGES;
 use crate::measurement::{Mode, Sensor};
 use crate::multibody::{Model, Workspace};
 use crate::params::Params;
@@ -400,13 +401,9 @@ pub fn simulate_arm(sc: &ArmScenario, controller: &ControllerSpec, opts: &SimOpt
         lp.held = Some(vec![0.0; n]);
     }
     let (mut y, mut yd, mut ydd, mut dxc) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; ns]);
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
-        vec![0.0; len],
-        vec![0.0; len],
-        vec![0.0; len],
-        vec![0.0; len],
-        vec![0.0; len],
-    );
+    // RK4 through `integrator::STAGES` (as the lane groups): the current
+    // stage's derivative, the weighted sum so far, the stage's state.
+    let (mut k, mut sum, mut tmp) = (vec![0.0; len], vec![0.0; len], vec![0.0; len]);
     let mut bd = Boundary {
         n,
         settle_step,
@@ -454,26 +451,25 @@ pub fn simulate_arm(sc: &ArmScenario, controller: &ControllerSpec, opts: &SimOpt
                 lp.sample(&y, &yd, &ydd, nodes.r(0), &mut x[5 * n..], ts, &mut dxc);
             }
         }
-        lp.eval(plant, &x, nodes.r(0), &nodes.tau_d[0], &mut k1);
+        lp.eval(plant, &x, nodes.r(0), &nodes.tau_d[0], &mut k);
         for i in 0..n {
             e[i] = nodes.r[0][0][i] - x[i];
         }
         bd.observe(step, &e, &lp.u_app, &lp.u, &x, &nodes.r[0][0], t);
-        for (o, (a, b)) in tmp.iter_mut().zip(x.iter().zip(&k1)) {
-            *o = a + 0.5 * dt * b;
+        sum.copy_from_slice(&k);
+        for &(node, c, w) in &STAGES[1..] {
+            let c = c * dt;
+            for (o, (a, b)) in tmp.iter_mut().zip(x.iter().zip(&k)) {
+                *o = a + c * b;
+            }
+            lp.eval(plant, &tmp, nodes.r(node), &nodes.tau_d[node], &mut k);
+            for (o, b) in sum.iter_mut().zip(&k) {
+                *o += w * b;
+            }
         }
-        lp.eval(plant, &tmp, nodes.r(1), &nodes.tau_d[1], &mut k2);
-        for (o, (a, b)) in tmp.iter_mut().zip(x.iter().zip(&k2)) {
-            *o = a + 0.5 * dt * b;
-        }
-        lp.eval(plant, &tmp, nodes.r(1), &nodes.tau_d[1], &mut k3);
-        for (o, (a, b)) in tmp.iter_mut().zip(x.iter().zip(&k3)) {
-            *o = a + dt * b;
-        }
-        lp.eval(plant, &tmp, nodes.r(2), &nodes.tau_d[2], &mut k4);
-        for i in 0..len {
-            let sum = k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i];
-            x[i] += dt / 6.0 * sum;
+        let sixth = dt / 6.0;
+        for (xi, s) in x.iter_mut().zip(&sum) {
+            *xi += sixth * s;
         }
         steps = step + 1;
         if runaway(&x, n) {
@@ -504,7 +500,7 @@ pub fn simulate_arm(sc: &ArmScenario, controller: &ControllerSpec, opts: &SimOpt
         *a = n_steps >= s;
     }
     nodes.fill(sc, 0, t, &active);
-    lp.eval(&phases[phase].1, &x, nodes.r(0), &nodes.tau_d[0], &mut k1);
+    lp.eval(&phases[phase].1, &x, nodes.r(0), &nodes.tau_d[0], &mut k);
     for i in 0..n {
         e[i] = nodes.r[0][0][i] - x[i];
     }
