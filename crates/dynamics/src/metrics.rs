@@ -113,9 +113,14 @@ impl<T: Lane> BoundaryLanes<T> {
     /// window and all observed on the same steps so far).
     pub(crate) fn gather(bms: &[&BoundaryMetrics]) -> Self {
         let b0 = bms[0];
-        debug_assert!(bms
-            .iter()
-            .all(|b| b.same_window(b0) && b.prev_u.is_some() == b0.prev_u.is_some()));
+        // Checked in release builds too: once per group, and a group whose
+        // lanes disagreed would observe every lane on the first one's
+        // window, silently (`lanes::compatible` rules it out today).
+        assert!(
+            bms.iter()
+                .all(|b| b.same_window(b0) && b.prev_u.is_some() == b0.prev_u.is_some()),
+            "a lane group's runs must share the max-error window and the step they started at"
+        );
         let l = |f: &dyn Fn(&BoundaryMetrics) -> V3| -> [T; 3] {
             std::array::from_fn(|j| T::from_lanes(|i| f(bms[i])[j]))
         };

@@ -196,34 +196,45 @@ mod tests {
         assert_eq!(err.sample, 3);
     }
 
+    /// The Panda's standard test cut to `t_final`, its payload event at
+    /// `event` and the max-error window from `settle`.
+    fn short_panda(t_final: f64, event: f64, settle: f64) -> ArmScenario {
+        let mut sc = ArmScenario::standard(&library::by_name("panda").unwrap());
+        sc.t_final = t_final;
+        sc.events.time = vec![event];
+        sc.settle_time = settle;
+        sc
+    }
+
+    /// The columns `initial.q[3]` and `initial.qd[3]` of `n` samples:
+    /// sample `bad` starts next to the runaway bound `|q| = 1e4`, moving
+    /// towards it (it runs away); the others start as `base`.
+    fn runaway_start(base: &ArmScenario, n: usize, bad: usize) -> (Vec<f64>, Vec<f64>) {
+        let q0 = (0..n).map(|i| if i == bad { 9999.9 } else { base.initial_q[3] });
+        let qd0 = (0..n).map(|i| if i == bad { 1e4 } else { 0.0 });
+        (q0.collect(), qd0.collect())
+    }
+
     /// The Panda under PID-SMC in lanes: rows equal the samples run alone
     /// bit for bit (metrics and status) at 1 and 3 threads, with an invalid
     /// sample, a partial last group, per-sample references (not shared
     /// across the lanes) and a lane that runs away while the others finish.
     #[test]
     fn panda_lanes_equal_single_runs_bit_for_bit() {
-        let mut base = ArmScenario::standard(&library::by_name("panda").unwrap());
-        base.t_final = 0.05;
-        base.events.time = vec![0.02];
-        base.settle_time = 0.01;
+        let base = short_panda(0.05, 0.02, 0.01);
         let c = ControllerSpec::by_name("pid_smc").unwrap();
         let n_samples = 11;
         let mass: Vec<f64> = (0..n_samples).map(|i| 2.0 + 0.1 * i as f64).collect();
         let mut mass_col = mass.clone();
         mass_col[5] = -1.0; // invalid
         let phase: Vec<f64> = (0..n_samples).map(|i| if i >= 8 { 0.3 } else { 0.0 }).collect();
-        // Sample 2 runs away: it starts next to the runaway bound |q| = 1e4,
-        // moving towards it.
-        let q0: Vec<f64> = (0..n_samples)
-            .map(|i| if i == 2 { 9999.9 } else { base.initial_q[3] })
-            .collect();
-        let mut paths = vec![
+        let (q0, qd0) = runaway_start(&base, n_samples, 2);
+        let paths = [
             "robot.mass[3]".to_string(),
             "trajectory.phase[2]".into(),
             "initial.q[3]".into(),
+            "initial.qd[3]".into(),
         ];
-        let qd0: Vec<f64> = (0..n_samples).map(|i| if i == 2 { 1e4 } else { 0.0 }).collect();
-        paths.push("initial.qd[3]".into());
         let cols = vec![mass_col, phase.clone(), q0.clone(), qd0.clone()];
         let ov = Overrides::new(&base, &paths, cols, n_samples).unwrap();
         let rows = |threads: usize| {
@@ -273,17 +284,11 @@ mod tests {
         use crate::simd::{self, Level};
         let _forcing = simd::tests::FORCING.lock().unwrap_or_else(|e| e.into_inner());
         let before = simd::active();
-        let mut base = ArmScenario::standard(&library::by_name("panda").unwrap());
-        base.t_final = 0.03;
-        base.events.time = vec![0.01];
-        base.settle_time = 0.005;
+        let base = short_panda(0.03, 0.01, 0.005);
         let c = ControllerSpec::by_name("pid_smc").unwrap();
         let n_samples = 6;
         let mass: Vec<f64> = (0..n_samples).map(|i| 2.0 + 0.15 * i as f64).collect();
-        let q0: Vec<f64> = (0..n_samples)
-            .map(|i| if i == 1 { 9999.9 } else { base.initial_q[3] })
-            .collect();
-        let qd0: Vec<f64> = (0..n_samples).map(|i| if i == 1 { 1e4 } else { 0.0 }).collect();
+        let (q0, qd0) = runaway_start(&base, n_samples, 1);
         let paths = [
             "robot.mass[3]".to_string(),
             "initial.q[3]".into(),

@@ -900,21 +900,11 @@ impl<T: Real, const K: usize> pulp::WithSimd for BackwardJoint<'_, '_, T, K> {
         if let Some(pi) = j.parent {
             let ud: V6<T> = build(|e| uu[e] / d);
             // I^a = I^A - U U^T / D, a symmetric rank-1 update of the blocks.
-            ia.a[0] = ia.a[0] - uu[0] * ud[0];
-            ia.a[1] = ia.a[1] - uu[0] * ud[1];
-            ia.a[2] = ia.a[2] - uu[0] * ud[2];
-            ia.a[3] = ia.a[3] - uu[1] * ud[1];
-            ia.a[4] = ia.a[4] - uu[1] * ud[2];
-            ia.a[5] = ia.a[5] - uu[2] * ud[2];
+            sym_rank1_sub(&mut ia.a, &uu[..3], &ud[..3]);
             for e in 0..9 {
                 ia.b[e] = ia.b[e] - uu[e / 3] * ud[3 + e % 3];
             }
-            ia.c[0] = ia.c[0] - uu[3] * ud[3];
-            ia.c[1] = ia.c[1] - uu[3] * ud[4];
-            ia.c[2] = ia.c[2] - uu[3] * ud[5];
-            ia.c[3] = ia.c[3] - uu[4] * ud[4];
-            ia.c[4] = ia.c[4] - uu[4] * ud[5];
-            ia.c[5] = ia.c[5] - uu[5] * ud[5];
+            sym_rank1_sub(&mut ia.c, &uu[3..], &ud[3..]);
             // p^a = p^A + I^a c + U u / D
             let ic = articulated_mul(ia, &ws.c[i]);
             let pa: V6<T> = build(|e| bias[i][e] + ic[e] + ud[e] * u);
@@ -926,6 +916,16 @@ impl<T: Real, const K: usize> pulp::WithSimd for BackwardJoint<'_, '_, T, K> {
                 bias[pi][e] = bias[pi][e] + fp[e];
             }
         }
+    }
+}
+
+/// `s - u ud^T` for a symmetric 3x3 block `s` stored as its upper
+/// triangle `[00, 01, 02, 11, 12, 22]` (the blocks of [`Articulated`]).
+#[inline(always)]
+fn sym_rank1_sub<T: Real>(s: &mut S3<T>, u: &[T], ud: &[T]) {
+    const UPPER: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+    for (k, (i, j)) in UPPER.into_iter().enumerate() {
+        s[k] = s[k] - u[i] * ud[j];
     }
 }
 
