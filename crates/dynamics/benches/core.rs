@@ -21,7 +21,7 @@ use std::time::Duration;
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion, SamplingMode, Throughput};
 use dynamics::closed_loop::{Derivative, State};
-use dynamics::sweep::{run_batch, Overrides};
+use dynamics::sweep::{run_batch, BatchOptions, Overrides};
 use dynamics::{simulate, ControllerSpec, Scenario, SimOptions};
 
 const DT: f64 = 1e-4;
@@ -126,14 +126,15 @@ fn batch(c: &mut Criterion) {
         .num_threads(1)
         .build()
         .expect("pool");
+    let unchecked = BatchOptions::new(DT).with_check(false);
     let mut group = c.benchmark_group("batch_256");
     long_group(&mut group, 120);
     group.throughput(Throughput::Elements(BATCH as u64 * steps(t_final)));
     group.bench_function("pid_smc_all_cores", |b| {
-        b.iter(|| run_batch(black_box(&sc), &ctrl, &ov, DT, false, None))
+        b.iter(|| run_batch(black_box(&sc), &ctrl, &ov, &unchecked))
     });
     group.bench_function("pid_smc_1_thread", |b| {
-        b.iter(|| one.install(|| run_batch(black_box(&sc), &ctrl, &ov, DT, false, None)))
+        b.iter(|| one.install(|| run_batch(black_box(&sc), &ctrl, &ov, &unchecked)))
     });
     group.finish();
 }
@@ -150,13 +151,14 @@ fn batch_laws(c: &mut Criterion) {
         .num_threads(1)
         .build()
         .expect("pool");
+    let unchecked = BatchOptions::new(DT).with_check(false);
     let mut group = c.benchmark_group("batch_64_laws");
     long_group(&mut group, 30);
     group.throughput(Throughput::Elements(N as u64 * steps(t_final)));
     for name in LAWS {
         let ctrl = law(name);
         group.bench_function(name, |b| {
-            b.iter(|| one.install(|| run_batch(black_box(&sc), &ctrl, &ov, DT, false, None)))
+            b.iter(|| one.install(|| run_batch(black_box(&sc), &ctrl, &ov, &unchecked)))
         });
     }
     group.finish();

@@ -17,7 +17,7 @@ use criterion::Throughput;
 use criterion::{criterion_group, criterion_main, Criterion};
 use dynamics::arm::{run_arm_batch, simulate_arm, ArmScenario};
 use dynamics::multibody::library;
-use dynamics::sweep::Overrides;
+use dynamics::sweep::{BatchOptions, Overrides};
 use dynamics::{ControllerSpec, SimOptions};
 use nalgebra::DMatrix;
 
@@ -53,7 +53,16 @@ fn closed_loop(c: &mut Criterion) {
         let ov = Overrides::new(&sc, &["robot.mass[0]".into()], vec![col], BATCH).expect("overrides");
         g.throughput(Throughput::Elements(steps * BATCH as u64));
         g.bench_function(format!("batch_{BATCH}"), |b| {
-            b.iter(|| pool.install(|| run_arm_batch(black_box(&sc), &law, &ov, DT, false, None, 0, 0)))
+            b.iter(|| {
+                pool.install(|| {
+                    run_arm_batch(
+                        black_box(&sc),
+                        &law,
+                        &ov,
+                        &BatchOptions::new(DT).with_check(false),
+                    )
+                })
+            })
         });
         g.finish();
     }

@@ -7,7 +7,7 @@
 
 use dynamics::arm::{run_arm_batch, ArmScenario};
 use dynamics::multibody::library;
-use dynamics::sweep::Overrides;
+use dynamics::sweep::{BatchOptions, Overrides};
 use dynamics::ControllerSpec;
 
 fn main() {
@@ -23,7 +23,7 @@ fn main() {
     let col: Vec<f64> = (0..samples).map(|i| m0 * (1.0 + 0.01 * i as f64)).collect();
     let ov = Overrides::new(&sc, &["robot.mass[0]".into()], vec![col], samples).expect("overrides");
     let c = ControllerSpec::by_name(law).expect("a law");
-    let rows = run_arm_batch(&sc, &c, &ov, 2.5e-5, false, None, 0, 0);
+    let rows = run_arm_batch(&sc, &c, &ov, &BatchOptions::new(2.5e-5).with_check(false));
     println!(
         "{robot} {law} {} rows, first {:?} iae {:?}",
         rows.len(),

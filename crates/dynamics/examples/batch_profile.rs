@@ -6,7 +6,7 @@
 
 use std::time::Instant;
 
-use dynamics::sweep::{run_batch, Overrides};
+use dynamics::sweep::{run_batch, BatchOptions, Overrides};
 use dynamics::{ControllerSpec, Scenario};
 
 fn main() {
@@ -27,7 +27,7 @@ fn main() {
         .build()
         .expect("pool");
     let start = Instant::now();
-    let rows = pool.install(|| run_batch(&sc, &ctrl, &ov, dt, false, None));
+    let rows = pool.install(|| run_batch(&sc, &ctrl, &ov, &BatchOptions::new(dt).with_check(false)));
     let secs = start.elapsed().as_secs_f64();
     let steps = (t_final / dt).round() as usize * n;
     // A digest of every row's metrics, to compare builds bit for bit.

@@ -17,7 +17,7 @@
 //! of one RK4 step: `(I(t2) - I(t1)) / ((t2 - t1) / dt)`.
 use std::time::Instant;
 
-use dynamics::sweep::{run_batch, Overrides};
+use dynamics::sweep::{run_batch, BatchOptions, Overrides};
 use dynamics::{simulate, ControllerSpec, Scenario, SimOptions};
 
 fn main() {
@@ -53,7 +53,7 @@ fn main() {
             .collect();
         let ov = Overrides::new(&sc, &["robot.mass[0]".to_string()], vec![masses], n).expect("overrides");
         let start = Instant::now();
-        let rows = run_batch(&sc, &controller, &ov, dt, false, None);
+        let rows = run_batch(&sc, &controller, &ov, &BatchOptions::new(dt).with_check(false));
         let secs = start.elapsed().as_secs_f64();
         let ok = rows.iter().filter(|r| r.status == dynamics::Status::Ok).count();
         println!(

@@ -158,39 +158,88 @@ pub struct Row {
     pub metrics: Metrics,
 }
 
-/// Run every sample of `overrides` under `controller`, in parallel on the
-/// current rayon pool. Metrics only: O(1) memory per sample beyond its row.
-/// `interrupt` is polled before each block of at most [`LOCKSTEP_BLOCK`]
-/// samples and inside the runs (every 8192 RK4 steps); once it returns true
-/// the rows not finished are `Err(Error::Interrupted)` and every finished
-/// row is kept.
-/// Each sample is checked again (cheaply) and an invalid one is reported in
-/// its row; with `check_stability` the step bound is checked per sample
-/// (pass false after [`validate_batch`]).
+/// How a batch runs ([`run_batch`], [`crate::arm::run_arm_batch`]): the
+/// step, the per-sample step-size check, the interrupt and the
+/// measurement-noise streams.
+#[derive(Clone, Copy)]
+pub struct BatchOptions<'a> {
+    /// RK4 step, s.
+    pub dt: f64,
+    /// Check each sample's step bound (default true; pass false after
+    /// [`validate_batch`], which checked it).
+    pub check_stability: bool,
+    /// Polled before each block of samples and inside the runs (every 8192
+    /// RK4 steps); once it returns true the rows not finished are
+    /// `Err(Error::Interrupted)` and every finished row is kept.
+    pub interrupt: Option<&'a (dyn Fn() -> bool + Sync)>,
+    /// Seed of the measurement noise (measured mode only).
+    pub seed: u64,
+    /// The global index of the batch's first sample: sample `i` draws its
+    /// noise from the stream `first_index + i` of `seed`, so the split of
+    /// a sweep into batches does not matter.
+    pub first_index: u64,
+}
+
+impl<'a> BatchOptions<'a> {
+    /// Step `dt`, the step-size check on, no interrupt, seed 0 from
+    /// sample 0.
+    pub fn new(dt: f64) -> Self {
+        Self {
+            dt,
+            check_stability: true,
+            interrupt: None,
+            seed: 0,
+            first_index: 0,
+        }
+    }
+
+    /// With the per-sample step-size check on or off.
+    pub fn with_check(self, check_stability: bool) -> Self {
+        Self {
+            check_stability,
+            ..self
+        }
+    }
+
+    /// Polling `interrupt`.
+    pub fn with_interrupt(self, interrupt: &'a (dyn Fn() -> bool + Sync)) -> Self {
+        Self {
+            interrupt: Some(interrupt),
+            ..self
+        }
+    }
+
+    /// With the noise of `seed`, from the stream `first_index`.
+    pub fn with_noise(self, seed: u64, first_index: u64) -> Self {
+        Self {
+            seed,
+            first_index,
+            ..self
+        }
+    }
+}
+
+impl std::fmt::Debug for BatchOptions<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BatchOptions")
+            .field("dt", &self.dt)
+            .field("check_stability", &self.check_stability)
+            .field("interrupt", &self.interrupt.is_some())
+            .field("seed", &self.seed)
+            .field("first_index", &self.first_index)
+            .finish()
+    }
+}
+
+/// Run every sample of `overrides` under `controller` with `opts`, in
+/// parallel on the current rayon pool. Metrics only: O(1) memory per
+/// sample beyond its row. Each sample is checked again (cheaply) and an
+/// invalid one is reported in its row.
 pub fn run_batch(
     base: &Scenario,
     controller: &ControllerSpec,
     overrides: &Overrides,
-    dt: f64,
-    check_stability: bool,
-    interrupt: Option<&(dyn Fn() -> bool + Sync)>,
-) -> Vec<Row> {
-    run_batch_seeded(base, controller, overrides, dt, check_stability, interrupt, 0, 0)
-}
-
-/// [`run_batch`] with the measurement-noise seed and the global index of
-/// the batch's first sample: sample `i` draws its noise from the stream
-/// `first_index + i` of `seed`, so the split into batches does not matter.
-#[allow(clippy::too_many_arguments)]
-pub fn run_batch_seeded(
-    base: &Scenario,
-    controller: &ControllerSpec,
-    overrides: &Overrides,
-    dt: f64,
-    check_stability: bool,
-    interrupt: Option<&(dyn Fn() -> bool + Sync)>,
-    seed: u64,
-    first_index: u64,
+    opts: &BatchOptions<'_>,
 ) -> Vec<Row> {
     let n = overrides.n_samples();
     let block = block_size(n, rayon::current_num_threads());
@@ -199,11 +248,7 @@ pub fn run_batch_seeded(
         controller,
         controller_ok: controller.validate_scara(),
         overrides,
-        dt,
-        check_stability,
-        interrupt,
-        seed,
-        first_index,
+        opts: *opts,
     };
     (0..n.div_ceil(block))
         .into_par_iter()
@@ -238,11 +283,7 @@ struct Job<'a> {
     /// fails every row).
     controller_ok: Result<()>,
     overrides: &'a Overrides,
-    dt: f64,
-    check_stability: bool,
-    interrupt: Option<&'a (dyn Fn() -> bool + Sync)>,
-    seed: u64,
-    first_index: u64,
+    opts: BatchOptions<'a>,
 }
 
 impl Job<'_> {
@@ -252,7 +293,7 @@ impl Job<'_> {
     /// disturbance parameter but the scale has one group).
     fn block(&self, range: std::ops::Range<usize>) -> Vec<Row> {
         let start = range.start;
-        if self.interrupt.is_some_and(|stop| stop()) {
+        if self.opts.interrupt.is_some_and(|stop| stop()) {
             return range.map(|_| Row::failed(Error::Interrupted)).collect();
         }
         let mut rows: Vec<Option<Row>> = vec![None; range.len()];
@@ -265,10 +306,10 @@ impl Job<'_> {
             .collect();
         let mut runs = Vec::new();
         for (i, sc) in range.zip(&scenarios) {
-            let mut opts = SimOptions::new(self.dt);
-            opts.check_stability = self.check_stability;
-            opts.seed = self.seed;
-            opts.stream = self.first_index + i as u64;
+            let mut opts = SimOptions::new(self.opts.dt);
+            opts.check_stability = self.opts.check_stability;
+            opts.seed = self.opts.seed;
+            opts.stream = self.opts.first_index + i as u64;
             let prepared = sc.as_ref().map_err(Clone::clone).and_then(|sc| {
                 let n_steps = checked_steps(sc, self.controller, &opts)?;
                 let run = Run::new(sc, self.controller, &opts, n_steps)?;
@@ -286,7 +327,7 @@ impl Job<'_> {
             runs = rest;
             let (index, mut group_runs): (Vec<usize>, Vec<Run>) =
                 group.into_iter().map(|(i, _, run, _)| (i, run)).unzip();
-            let done = run_lockstep(&mut group_runs, &mut signals, self.interrupt);
+            let done = run_lockstep(&mut group_runs, &mut signals, self.opts.interrupt);
             for (i, run) in index.into_iter().zip(group_runs) {
                 rows[i - start] = Some(match &done {
                     Ok(()) => {
@@ -361,7 +402,7 @@ mod tests {
                         .num_threads(t)
                         .build()
                         .unwrap()
-                        .install(|| run_batch_seeded(base, &c, &ov, 1e-4, true, None, 7, 100))
+                        .install(|| run_batch(base, &c, &ov, &BatchOptions::new(1e-4).with_noise(7, 100)))
                 })
                 .collect();
             assert!(rows[0].iter().all(|r| r.status == Status::Ok), "{name}");
@@ -422,7 +463,7 @@ mod tests {
                     .num_threads(threads)
                     .build()
                     .unwrap()
-                    .install(|| run_batch(&base, &c, &ov, dt, false, None));
+                    .install(|| run_batch(&base, &c, &ov, &BatchOptions::new(dt).with_check(false)));
                 // NaN != NaN, so compare the bits.
                 for (i, (a, b)) in rows.iter().zip(&single).enumerate() {
                     assert_eq!(
@@ -503,7 +544,10 @@ mod tests {
         let polls = AtomicUsize::new(0);
         let stop = || polls.fetch_add(1, Ordering::Relaxed) >= 1;
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        let rows = pool.install(|| run_batch(&base, &c, &ov, 1e-4, false, Some(&stop)));
+        let rows = pool.install(|| {
+            let opts = BatchOptions::new(1e-4).with_check(false).with_interrupt(&stop);
+            run_batch(&base, &c, &ov, &opts)
+        });
         assert_eq!(rows.len(), n);
         let finished = rows.iter().filter(|r| r.status == Status::Ok).count();
         let stopped = rows

@@ -15,7 +15,7 @@ use common::{allocations, assert_steps_do_not_allocate, Counting};
 use dynamics::arm::{run_arm_batch, simulate_arm, ArmScenario};
 use dynamics::multibody::library;
 use dynamics::params::Params;
-use dynamics::sweep::Overrides;
+use dynamics::sweep::{BatchOptions, Overrides};
 use dynamics::{ControllerSpec, SimOptions};
 
 #[global_allocator]
@@ -53,7 +53,8 @@ fn the_general_rk4_loop_does_not_allocate() {
                 let masses: Vec<f64> = (0..8).map(|i| 0.8 + 0.05 * i as f64).collect();
                 let ov = Overrides::new(&sc, &["robot.mass[0]".to_string()], vec![masses], 8).unwrap();
                 let batch = allocations(|| {
-                    let rows = pool.install(|| run_arm_batch(&sc, &c, &ov, dt, false, None, 0, 0));
+                    let rows = pool
+                        .install(|| run_arm_batch(&sc, &c, &ov, &BatchOptions::new(dt).with_check(false)));
                     assert_eq!(rows.len(), 8);
                 });
                 (single, batch)

@@ -10,7 +10,7 @@ mod common;
 
 use common::{allocations, assert_steps_do_not_allocate, Counting};
 
-use dynamics::sweep::{run_batch, Overrides};
+use dynamics::sweep::{run_batch, BatchOptions, Overrides};
 use dynamics::{simulate, ControllerSpec, Scenario, SimOptions};
 
 #[global_allocator]
@@ -37,7 +37,7 @@ fn rk4_loop_does_not_allocate() {
             let masses: Vec<f64> = (0..8).map(|i| 0.8 + 0.05 * i as f64).collect();
             let ov = Overrides::new(&sc, &["robot.mass[0]".to_string()], vec![masses], 8).unwrap();
             let batch = allocations(|| {
-                pool.install(|| run_batch(&sc, &c, &ov, dt, false, None));
+                pool.install(|| run_batch(&sc, &c, &ov, &BatchOptions::new(dt).with_check(false)));
             });
             (single, batch)
         };

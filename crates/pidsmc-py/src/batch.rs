@@ -5,7 +5,9 @@ use std::sync::atomic::Ordering;
 
 use dynamics::closed_loop::Status;
 use dynamics::error::{Expected, Got};
-use dynamics::sweep::{run_batch_seeded as core_run_batch, validate_batch as core_validate, Overrides};
+use dynamics::sweep::{
+    run_batch as core_run_batch, validate_batch as core_validate, BatchOptions, Overrides,
+};
 use dynamics::Error;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
@@ -251,28 +253,13 @@ pub fn run_batch<'py>(
             if validate {
                 validate_any(base, &p, Some(&interrupt))?;
             }
-            let check = !validate && check_stability;
+            let opts = BatchOptions::new(p.dt)
+                .with_check(!validate && check_stability)
+                .with_interrupt(&interrupt)
+                .with_noise(p.seed, first_index);
             Ok::<_, dynamics::sweep::SampleError>(match base {
-                Base::Scara(sc) => Rows::Scara(core_run_batch(
-                    sc,
-                    &p.spec,
-                    &p.overrides,
-                    p.dt,
-                    check,
-                    Some(&interrupt),
-                    p.seed,
-                    first_index,
-                )),
-                Base::Arm(sc) => Rows::Arm(dynamics::arm::run_arm_batch(
-                    sc,
-                    &p.spec,
-                    &p.overrides,
-                    p.dt,
-                    check,
-                    Some(&interrupt),
-                    p.seed,
-                    first_index,
-                )),
+                Base::Scara(sc) => Rows::Scara(core_run_batch(sc, &p.spec, &p.overrides, &opts)),
+                Base::Arm(sc) => Rows::Arm(dynamics::arm::run_arm_batch(sc, &p.spec, &p.overrides, &opts)),
             })
         })
     });

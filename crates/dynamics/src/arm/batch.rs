@@ -14,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::measurement::Mode;
 use crate::params::Params;
 use crate::real::LANES;
-use crate::sweep::{Overrides, SampleError};
+use crate::sweep::{BatchOptions, Overrides, SampleError};
 
 /// One result row: as [`crate::sweep::Row`], the metrics one value per
 /// joint.
@@ -63,21 +63,23 @@ pub fn validate_arm_batch(
     })
 }
 
-/// Run every sample under `controller` on the current rayon pool, metrics
-/// only; `interrupt` is polled before each sample and inside the runs. In
-/// measured mode sample `i` draws its noise from the stream `first_index +
-/// i` of `seed` (as [`crate::sweep::run_batch_seeded`]).
-#[allow(clippy::too_many_arguments)]
+/// Run every sample under `controller` with `opts` on the current rayon
+/// pool, metrics only; the interrupt is polled before each sample and
+/// inside the runs. In measured mode sample `i` draws its noise from the
+/// stream `first_index + i` of the seed (as [`crate::sweep::run_batch`]).
 pub fn run_arm_batch(
     base: &ArmScenario,
     controller: &ControllerSpec,
     overrides: &Overrides,
-    dt: f64,
-    check_stability: bool,
-    interrupt: Option<&(dyn Fn() -> bool + Sync)>,
-    seed: u64,
-    first_index: u64,
+    opts: &BatchOptions<'_>,
 ) -> Vec<ArmRow> {
+    let BatchOptions {
+        dt,
+        check_stability,
+        interrupt,
+        seed,
+        first_index,
+    } = *opts;
     let n = base.dof();
     let options = |stream: u64| {
         let mut opts = SimOptions::new(dt);
@@ -175,7 +177,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            pool.install(|| run_arm_batch(&base, &c, &ov, 1e-4, true, None, 0, 0))
+            pool.install(|| run_arm_batch(&base, &c, &ov, &BatchOptions::new(1e-4)))
         };
         let (one, three) = (rows(1), rows(3));
         // (Debug text: the invalid row's NaN metrics are not == themselves.)
@@ -242,7 +244,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            pool.install(|| run_arm_batch(&base, &c, &ov, 1e-4, false, None, 0, 0))
+            pool.install(|| run_arm_batch(&base, &c, &ov, &BatchOptions::new(1e-4).with_check(false)))
         };
         let (one, three) = (rows(1), rows(3));
         assert_eq!(format!("{one:?}"), format!("{three:?}"));
@@ -300,7 +302,7 @@ mod tests {
         let rows = |level: Level| -> Vec<Out> {
             simd::force(level).unwrap();
             let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-            pool.install(|| run_arm_batch(&base, &c, &ov, 1e-4, false, None, 0, 0))
+            pool.install(|| run_arm_batch(&base, &c, &ov, &BatchOptions::new(1e-4).with_check(false)))
                 .iter()
                 .map(|r| {
                     let m = r.metrics.iter().map(|v| bits(v)).collect();
