@@ -108,7 +108,9 @@ class Pair:
         return np.asarray(x)[self.iv]
 
     def mat(self, m: np.ndarray) -> np.ndarray:
-        return np.asarray(m)[np.ix_(self.iv, self.iv)]
+        # Annotated: some numpy stubs type an `ix_` index's result as Any.
+        out: np.ndarray = np.asarray(m)[np.ix_(self.iv, self.iv)]
+        return out
 
     def errors(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> dict[str, float]:
         m, d, r = self.model, self.data, self.ours
