@@ -269,8 +269,14 @@ def test_a_ctrl_c_during_a_part_write_keeps_the_table_and_the_disk_equal(
 
     monkeypatch.setattr(pq, "write_table", write_then_ctrl_c)
     kw: dict[str, Any] = {"controllers": ["smc"], "progress": False, "chunk_size": 2}
-    with pytest.warns(SweepWarning, match="interrupted"):
-        partial = pidsmc.sweep(SC, _samples(12), out=out, validate=False, **kw)
+    # Python's own Ctrl-C handler, as in a terminal: a process started in the
+    # background by a shell inherits SIGINT ignored, and then never sees it.
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.warns(SweepWarning, match="interrupted"):
+            partial = pidsmc.sweep(SC, _samples(12), out=out, validate=False, **kw)
+    finally:
+        signal.signal(signal.SIGINT, old)
     assert sorted(partial["sample"]) == [0, 1, 2, 3]
     assert set(pd.read_parquet(out)["sample"]) == {0, 1, 2, 3}
 
