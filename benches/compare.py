@@ -837,8 +837,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return np.asarray(pidsmc.simulate(sc_full, "pid_smc", dt=DT).iae)[None, :]
 
     def pidsmc_batch(m: F64, threads: int, validate: bool = True, law: str = "pid_smc") -> F64:
+        # validate=False runs with neither the up-front validation nor the
+        # per-sample step-size bound (check_stability would otherwise pay it
+        # inside the run): the run alone, what the checks are a share of.
         out = _core.run_batch(
-            sc_full, law, ["robot.mass[0]"], [m], DT, n_threads=threads, validate=validate
+            sc_full,
+            law,
+            ["robot.mass[0]"],
+            [m],
+            DT,
+            n_threads=threads,
+            validate=validate,
+            check_stability=validate,
         )
         return np.asarray(out["iae"])
 
