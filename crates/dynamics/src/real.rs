@@ -181,6 +181,20 @@ impl Real for Lanes {
     fn splat(x: f64) -> Self {
         Self([x; LANES])
     }
+    /// One lane loop around the whole branch-free kernel, so that it is
+    /// vectorised across the lanes: operation by operation (the default),
+    /// LLVM's SLP vectoriser paired the sine's and the cosine's
+    /// polynomials of one lane instead and left most of it scalar. The
+    /// operations, and so the bits, are the same.
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let mut s = [0.0; LANES];
+        let mut c = [0.0; LANES];
+        for i in 0..LANES {
+            (s[i], c[i]) = crate::trig::sin_cos_in_range(self.0[i]);
+        }
+        self.std_sin_cos_beyond(crate::trig::REDUCTION_LIMIT, Self(s), Self(c))
+    }
     #[inline(always)]
     fn sgn(self) -> Self {
         self.map(sgn)

@@ -92,6 +92,14 @@ fn fast_two_sum<T: Real>(a: T, b: T) -> (T, T) {
 /// the module documentation), lane by lane for [`crate::real::Lanes`].
 #[inline(always)]
 pub fn sin_cos<T: Real>(x: T) -> (T, T) {
+    let (sin, cos) = sin_cos_in_range(x);
+    x.std_sin_cos_beyond(REDUCTION_LIMIT, sin, cos)
+}
+
+/// [`sin_cos`] without the fallback beyond [`REDUCTION_LIMIT`]: branch
+/// free, right for `|x| <= REDUCTION_LIMIT` only.
+#[inline(always)]
+pub(crate) fn sin_cos_in_range<T: Real>(x: T) -> (T, T) {
     let k = T::splat;
     let a = x.abs();
     let shifted = a * k(INV_PIO2) + k(SHIFTER);
@@ -123,7 +131,7 @@ pub fn sin_cos<T: Real>(x: T) -> (T, T) {
     let cos = w + (((k(1.0) - w) - hz) + (z * r - y0 * y1));
 
     let (sin, cos) = shifted.quadrant(sin, cos);
-    x.std_sin_cos_beyond(REDUCTION_LIMIT, sin.flip_sign_by(x), cos)
+    (sin.flip_sign_by(x), cos)
 }
 
 /// The quadrant step for one lane: `(sin a, cos a)` from the kernels'
