@@ -53,9 +53,9 @@ pub struct Signals {
     ref_ch: Vec<Row>,
     ref_s: Vec<Row>,
     ref_c: Vec<Row>,
-    // Disturbance term k: amplitude per joint, switch-on step, and its
-    // sinusoid as above.
-    dist_amp: Vec<V3>,
+    // Disturbance term k: amplitude per joint (a row of 4, padding 0, as
+    // the reference's), switch-on step, and its sinusoid as above.
+    dist_amp: Vec<Row>,
     on_step: Vec<usize>,
     w: Vec<f64>,
     phase: Vec<f64>,
@@ -66,6 +66,8 @@ pub struct Signals {
     h: f64,
     /// The reference at the last node of the last step.
     last: RefSample,
+    /// The disturbance at the last node of the last step.
+    last_tau: V3,
 }
 
 /// One reference term for joints 0-2 and a padding entry.
@@ -113,11 +115,12 @@ impl Signals {
         let (ref_sh, ref_ch) = ref_w.iter().map(half).unzip();
         let dist_amp = (0..dist.terms())
             .map(|k| {
-                V3::new(
+                [
                     dist.amplitude[3 * k],
                     dist.amplitude[3 * k + 1],
                     dist.amplitude[3 * k + 2],
-                )
+                    0.0,
+                ]
             })
             .collect();
         let w = dist.omega.clone();
@@ -148,6 +151,7 @@ impl Signals {
                 qd: V3::zeros(),
                 qdd: V3::zeros(),
             },
+            last_tau: V3::zeros(),
         };
         s.anchor(0.0);
         s
@@ -201,15 +205,20 @@ impl Signals {
         }
     }
 
+    /// The terms active at step `n`, summed in term order, four-wide. An
+    /// inactive term adds `amp * 0 = +-0`, which leaves every sum as it is:
+    /// a sum that starts at `+0` is never `-0` (the same bits as skipping
+    /// the term, without a branch per term).
     #[inline(always)]
     fn sample_disturbance(&self, n: usize) -> V3 {
-        let mut tau = V3::zeros();
-        for ((amp, s), &on) in self.dist_amp.iter().zip(&self.s).zip(&self.on_step) {
-            if n >= on {
-                tau += amp * *s;
+        let mut tau = [0.0; 4];
+        for ((amp, &s), &on) in self.dist_amp.iter().zip(&self.s).zip(&self.on_step) {
+            let s = if n >= on { s } else { 0.0 };
+            for l in 0..4 {
+                tau[l] += amp[l] * s;
             }
         }
-        tau
+        V3::new(tau[0], tau[1], tau[2])
     }
 
     /// The nodes of step `n` (whose start time is `n h`); leaves the
@@ -224,15 +233,21 @@ impl Signals {
             self.sample(n)
         } else {
             // The sinusoids have not moved since the last node of step
-            // n - 1, so its reference is this step's first node (bit for
-            // bit); the disturbance is resampled, a term may switch on.
-            (self.last, self.sample_disturbance(n))
+            // n - 1, so its reference and disturbance are this step's
+            // first node (bit for bit), unless a term switches on now.
+            let d0 = if self.on_step.contains(&n) {
+                self.sample_disturbance(n)
+            } else {
+                self.last_tau
+            };
+            (self.last, d0)
         };
         self.rotate();
         let (r1, d1) = self.sample(n);
         self.rotate();
         let (r2, d2) = self.sample(n);
         self.last = r2;
+        self.last_tau = d2;
         Nodes {
             r: [r0, r1, r2],
             tau_d: [d0, d1, d2],
