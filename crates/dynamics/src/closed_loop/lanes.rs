@@ -580,7 +580,7 @@ fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>(
         qd: qdd,
         u_f: du_f,
         xc: dxc,
-        iae: e.map(Real::abs),
+        iae: [e[0].abs(), e[1].abs(), e[2].abs()],
         isv: zip3(u_app, u_app, |a, b| a * b),
     };
     (d, (e, u_app))

@@ -92,8 +92,12 @@ impl Iosmc {
         a: &[T; 9],
     ) -> ([T; 3], [T; 9]) {
         let sl = sliding_of(&self.c, e, de, r[0], r[1]);
-        let col = [0, 1, 2].map(|i| m.unit[i].inertial_torque(sc, qd, sl.qdd_r, sl.qd_r));
-        let sgn_qd = qd.map(Real::sgn);
+        // Written out, not `array::map`: its closure is called through a
+        // wrapper that LLVM left out of line in the lane kernel (copies of
+        // the arrays on every call; see `real::Lanes::from_fn`).
+        let torque = |i: usize| m.unit[i].inertial_torque(sc, qd, sl.qdd_r, sl.qd_r);
+        let col = [torque(0), torque(1), torque(2)];
+        let sgn_qd = [qd[0].sgn(), qd[1].sgn(), qd[2].sgn()];
         let u = build(|j| {
             let model = a[0] * col[0][j] + a[1] * col[1][j] + a[2] * col[2][j];
             let friction = a[3 + j] * qd[j] + a[6 + j] * sgn_qd[j];

@@ -190,7 +190,8 @@ pub struct SlidingOf<T> {
 /// [`SlidingOf`] from `e`, `de` and the reference's `qd_d`, `qdd_d`.
 #[inline(always)]
 pub fn sliding_of<T: Real>(c: &Gains, e: [T; 3], de: [T; 3], r_qd: [T; 3], r_qdd: [T; 3]) -> SlidingOf<T> {
-    let c = c.three().map(T::splat);
+    let c = c.three();
+    let c = [T::splat(c[0]), T::splat(c[1]), T::splat(c[2])];
     SlidingOf {
         s: build(|i| c[i] * e[i] + de[i]),
         qd_r: build(|i| r_qd[i] + c[i] * e[i]),
