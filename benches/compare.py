@@ -852,19 +852,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return np.asarray(out["iae"])
 
+    # A short untimed batch on the case's threads before each pidsmc case:
+    # on this VM the first native call after the seconds of single-threaded
+    # Python the numpy and scipy rows take ran up to 60 % slower (an idle
+    # core waking), which fell on whichever case came first in a round.
+    sc_warm = bench.scenario(0.05)
+
+    def warm(threads: int) -> None:
+        m = bench.masses(8)
+        _core.run_batch(sc_warm, "pid_smc", ["robot.mass[0]"], [m], DT, n_threads=threads)
+
+    def pidsmc_case(name: str, b: int, threads: int, run: Callable[[], F64], **kw: Any) -> Case:
+        return Case(name, b, threads, t_full, run, before=functools.partial(warm, threads), **kw)
+
     # pidsmc: one simulation through the Python API; batches on 1 thread and
     # all cores (per-sample validation and step bound included, the default).
-    cases.append(Case("pidsmc simulate", 1, 1, t_full, pidsmc_single, runs=repeats))
+    cases.append(pidsmc_case("pidsmc simulate", 1, 1, pidsmc_single, runs=repeats))
     for b in batches:
         for threads in (1, ncpu):
             run = functools.partial(pidsmc_batch, bench.masses(b), threads)
-            cases.append(Case("pidsmc batch", b, threads, t_full, run))
+            cases.append(pidsmc_case("pidsmc batch", b, threads, run))
     run = functools.partial(pidsmc_batch, bench.masses(batches[0]), 1, False)
-    cases.append(Case("pidsmc batch, no check", batches[0], 1, t_full, run))
+    cases.append(pidsmc_case("pidsmc batch, no check", batches[0], 1, run))
     # The other laws, one thread (their cost per step against PID-SMC's).
     for law in ("ctc", "smc", "iosmc"):
         run = functools.partial(pidsmc_batch, bench.masses(big), 1, True, law)
-        cases.append(Case(f"pidsmc batch {law}", big, 1, t_full, run, compared=False))
+        cases.append(pidsmc_case(f"pidsmc batch {law}", big, 1, run, compared=False))
 
     # (b) numba: compile once (timed apart), then per-sample and shared signals.
     compile_s = None

@@ -11,7 +11,8 @@
 //! Arguments: horizon `t_final` in s (default 0.1), controller (default
 //! `pid_smc`), then `check` to include the step-size bound (off by
 //! default, so the count is validation, set-up and the RK4 loop), `bound`
-//! to time `stability::step_bound` alone, or
+//! to time `stability::step_bound` alone, `check_step` to time
+//! `stability::check_step` (what a sample's validation pays) alone, or
 //! `batch N` for `sweep::run_batch` of N samples (`robot.mass[0]` in
 //! 0.8..1.2 kg, step-size check off). Two horizons give the marginal count
 //! of one RK4 step: `(I(t2) - I(t1)) / ((t2 - t1) / dt)`.
@@ -44,6 +45,16 @@ fn main() {
             b.max_dt,
             b.mode()
         );
+        return;
+    }
+    if mode == "check_step" {
+        let reps = 200;
+        let start = Instant::now();
+        for _ in 0..reps {
+            dynamics::stability::check_step(std::hint::black_box(&sc), &controller, dt).expect("dt admitted");
+        }
+        let secs = start.elapsed().as_secs_f64() / reps as f64;
+        println!("{name} check_step at dt = {dt:e}: {:.1} us", secs * 1e6);
         return;
     }
     if mode == "batch" {

@@ -211,6 +211,28 @@ pub(crate) fn dense_eigenvalues(m: nalgebra::DMatrix<f64>) -> Vec<Complex<f64>> 
 /// `the_region_reaches_min_ray_reach_along_every_ray`.
 pub const MIN_RAY_REACH: f64 = 2.6;
 
+/// [`certifies_from`] from `D = I` (the tests; the checks carry a
+/// [`Balance`] from one Jacobian to the next).
+#[cfg(test)]
+pub(crate) fn certifies(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64) -> bool {
+    certifies_from(n, a, dt, &mut Balance::new(n))
+}
+
+/// The balancing `D` of the last Jacobian [`certifies_from`] looked at
+/// (powers of two, `d_i`), to start the next one from: the Jacobians
+/// along a trajectory are alike, so their balancings are too, and a warm
+/// start saves most of the sweeps. Any `D` gives a valid bound, so the
+/// start never changes what a certificate means, only how soon it is
+/// found.
+pub(crate) struct Balance(Vec<f64>);
+
+impl Balance {
+    /// `D = I`.
+    pub(crate) fn new(n: usize) -> Self {
+        Self(vec![1.0; n])
+    }
+}
+
 /// A sufficient condition, without eigenvalues, for `dt` to be within the
 /// bound of every mode of the `n x n` matrix `a(i, j)`: every eigenvalue
 /// has a modulus at most `||D^-1 A D||_inf` for any diagonal `D`, so if
@@ -220,11 +242,24 @@ pub const MIN_RAY_REACH: f64 = 2.6;
 /// are exact); the Jacobians' entries span ~1 to ~1e5 and balancing brings
 /// the norm within a small factor of the spectral radius. False (not
 /// certified, not refused) for NaN entries or a norm too large; the caller
-/// then computes the eigenvalues.
-pub(crate) fn certifies(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64) -> bool {
-    let mut m: Vec<f64> = (0..n * n).map(|k| a(k / n, k % n).abs()).collect();
+/// then computes the eigenvalues. The balancing starts from `d` and is
+/// left there for the next matrix.
+pub(crate) fn certifies_from(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64, d: &mut Balance) -> bool {
+    let d = &mut d.0;
+    if d.len() != n {
+        *d = vec![1.0; n];
+    }
+    // D^-1 |A| D: entry (i, j) times d_j / d_i, exact (powers of two).
+    let mut m: Vec<f64> = (0..n * n)
+        .map(|k| a(k / n, k % n).abs() * d[k % n] / d[k / n])
+        .collect();
     if m.iter().any(|x| !x.is_finite()) {
-        return false;
+        // A start that overflowed (or NaN entries): from D = I once more.
+        d.fill(1.0);
+        m = (0..n * n).map(|k| a(k / n, k % n).abs()).collect();
+        if m.iter().any(|x| !x.is_finite()) {
+            return false;
+        }
     }
     // The sums round; a relative margin far above their error keeps the
     // condition sufficient.
@@ -260,6 +295,7 @@ pub(crate) fn certifies(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64) -> b
             }
             if (c + r) / f < 0.95 * total {
                 done = false;
+                d[i] *= f;
                 // D^-1 A D with d_i *= f: row i / f, column i * f.
                 for j in 0..n {
                     m[i * n + j] /= f;
@@ -324,8 +360,9 @@ pub fn check_step(sc: &Scenario, controller: &ControllerSpec, dt: f64) -> Result
     let filtered = controller.law().filter().is_some();
     let n = if filtered { 9 } else { 6 };
     let mut seen = StepBound::unbounded(filtered);
+    let mut balance = Balance::new(n);
     for_each_jacobian(sc, controller, |t, phase, a| {
-        if !certifies(n, |i, j| a[(i, j)], dt) {
+        if !certifies_from(n, |i, j| a[(i, j)], dt, &mut balance) {
             seen.lower_by(eigenvalues(a, filtered), t, phase);
         }
     });
@@ -369,20 +406,28 @@ mod tests {
             let filtered = c.law().filter().is_some();
             let n = if filtered { 9 } else { 6 };
             let mut certified_all = true;
+            // Warm starts as check_step carries them, and one far off
+            // (ratios of 2^60 between the d_i): any start stays sufficient.
+            let mut warm = Balance::new(n);
+            let skewed = || Balance((0..n).map(|i| 2f64.powi(30 * (i as i32 % 3 - 1))).collect());
             for_each_jacobian(&sc, &c, |_, _, a| {
                 let exact = StepBound::unbounded(filtered);
                 let mut exact = exact;
                 exact.lower_by(eigenvalues(a, filtered), f64::NAN, 0);
                 for dt in [1e-6, 1e-5, 1e-4, 1e-3, 1e-2] {
-                    if certifies(n, |i, j| a[(i, j)], dt) {
+                    let cold = certifies(n, |i, j| a[(i, j)], dt);
+                    let warmed = certifies_from(n, |i, j| a[(i, j)], dt, &mut warm);
+                    let far = certifies_from(n, |i, j| a[(i, j)], dt, &mut skewed());
+                    for (start, ok) in [("cold", cold), ("warm", warmed), ("skewed", far)] {
                         assert!(
-                            dt <= exact.max_dt,
-                            "{name}: certified {dt} beyond {}",
+                            !ok || dt <= exact.max_dt,
+                            "{name}: certified {dt} beyond {} from a {start} start",
                             exact.max_dt
                         );
                     }
                 }
                 certified_all &= certifies(n, |i, j| a[(i, j)], 1e-4);
+                certified_all &= certifies_from(n, |i, j| a[(i, j)], 1e-4, &mut warm);
             });
             assert!(certified_all, "{name}: dt = 1e-4 not certified (bound {bound})");
             for dt in [0.5 * bound, 0.999 * bound, bound, 1.001 * bound, 2.0 * bound] {

@@ -9,7 +9,7 @@ use super::laws::ArmLaw;
 use super::scenario::ArmScenario;
 use crate::error::Result;
 use crate::multibody::Model;
-use crate::stability::{certifies, dense_eigenvalues, StepBound};
+use crate::stability::{certifies_from, dense_eigenvalues, Balance, StepBound};
 
 /// `u ~ kp e + kv de + ka dde` of a law at `q` on the nominal model (the
 /// switching terms left out), as [`crate::controllers::LinearGains`].
@@ -59,8 +59,9 @@ pub fn step_bound(sc: &ArmScenario, law: &ArmLaw) -> StepBound {
 /// reports the full bound.
 pub fn check_step(sc: &ArmScenario, law: &ArmLaw, dt: f64) -> Result<()> {
     let mut seen = StepBound::unbounded(law.filter().is_some());
+    let mut balance = Balance::new(0);
     for_each_jacobian(sc, law, |t, phase, a| {
-        if !certifies(a.nrows(), |i, j| a[(i, j)], dt) {
+        if !certifies_from(a.nrows(), |i, j| a[(i, j)], dt, &mut balance) {
             seen.lower_by(dense_eigenvalues(a.clone()), t, phase);
         }
     });
