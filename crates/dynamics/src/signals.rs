@@ -286,6 +286,41 @@ impl pulp::WithSimd for StepSignals<'_> {
 mod tests {
     use super::*;
 
+    /// The disturbance a step reads: at the re-anchoring steps, where the
+    /// sinusoids are evaluated directly, node 0 is `Disturbance::torque`
+    /// (written apart, term by term with a branch) bit for bit; and a term
+    /// switching on between anchors (step 300) gives, from that step on,
+    /// the bits of the same term on from the start, and before it those of
+    /// the term never on (so neither the reused node 0 nor the masked sum
+    /// of inactive terms changes a bit).
+    #[test]
+    fn switch_on_steps_and_anchors_give_the_direct_disturbance() {
+        let traj = Trajectory::default();
+        let dist = Disturbance::default();
+        let h = 1e-4;
+        let on = vec![0, 300, 513];
+        let mut sig = Signals::new(&traj, &dist, h, on.clone());
+        let mut from_start = Signals::new(&traj, &dist, h, vec![0, 0, 513]);
+        let mut never = Signals::new(&traj, &dist, h, vec![0, usize::MAX, 513]);
+        let bits = |v: &V3| v.map(f64::to_bits);
+        for n in 0..1200 {
+            let (a, b, c) = (sig.step(n), from_start.step(n), never.step(n));
+            let other = if n >= 300 { &b } else { &c };
+            for node in 0..3 {
+                assert_eq!(
+                    bits(&a.tau_d[node]),
+                    bits(&other.tau_d[node]),
+                    "step {n} node {node}"
+                );
+            }
+            if n % ANCHOR_EVERY == 0 {
+                let t = n as f64 * h;
+                let direct = dist.torque(t, |k| n >= on[k]);
+                assert_eq!(bits(&a.tau_d[0]), bits(&direct), "anchor step {n}");
+            }
+        }
+    }
+
     #[test]
     fn rotation_matches_direct_evaluation() {
         let traj = Trajectory::default();
