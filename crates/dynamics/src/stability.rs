@@ -215,23 +215,17 @@ pub const MIN_RAY_REACH: f64 = 2.6;
 /// [`Balance`] from one Jacobian to the next).
 #[cfg(test)]
 pub(crate) fn certifies(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64) -> bool {
-    certifies_from(n, a, dt, &mut Balance::new(n))
+    certifies_from(n, a, dt, &mut Balance::default())
 }
 
 /// The balancing `D` of the last Jacobian [`certifies_from`] looked at
 /// (powers of two, `d_i`), to start the next one from: the Jacobians
 /// along a trajectory are alike, so their balancings are too, and a warm
-/// start saves most of the sweeps. Any `D` gives a valid bound, so the
+/// start saves sweeps. Any `D` gives a valid bound, so the
 /// start never changes what a certificate means, only how soon it is
-/// found.
+/// found. The default is `D = I`, of the size of the first matrix.
+#[derive(Default)]
 pub(crate) struct Balance(Vec<f64>);
-
-impl Balance {
-    /// `D = I`.
-    pub(crate) fn new(n: usize) -> Self {
-        Self(vec![1.0; n])
-    }
-}
 
 /// A sufficient condition, without eigenvalues, for `dt` to be within the
 /// bound of every mode of the `n x n` matrix `a(i, j)`: every eigenvalue
@@ -247,6 +241,7 @@ impl Balance {
 pub(crate) fn certifies_from(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64, d: &mut Balance) -> bool {
     let d = &mut d.0;
     if d.len() != n {
+        // A first matrix, or one of another size: D = I.
         *d = vec![1.0; n];
     }
     // D^-1 |A| D: entry (i, j) times d_j / d_i, exact (powers of two).
@@ -360,7 +355,7 @@ pub fn check_step(sc: &Scenario, controller: &ControllerSpec, dt: f64) -> Result
     let filtered = controller.law().filter().is_some();
     let n = if filtered { 9 } else { 6 };
     let mut seen = StepBound::unbounded(filtered);
-    let mut balance = Balance::new(n);
+    let mut balance = Balance::default();
     for_each_jacobian(sc, controller, |t, phase, a| {
         if !certifies_from(n, |i, j| a[(i, j)], dt, &mut balance) {
             seen.lower_by(eigenvalues(a, filtered), t, phase);
@@ -408,7 +403,7 @@ mod tests {
             let mut certified_all = true;
             // Warm starts as check_step carries them, and one far off
             // (ratios of 2^60 between the d_i): any start stays sufficient.
-            let mut warm = Balance::new(n);
+            let mut warm = Balance::default();
             let skewed = || Balance((0..n).map(|i| 2f64.powi(30 * (i as i32 % 3 - 1))).collect());
             for_each_jacobian(&sc, &c, |_, _, a| {
                 let exact = StepBound::unbounded(filtered);
