@@ -100,14 +100,15 @@ pub fn run_arm_batch(
     };
     let n_samples = overrides.n_samples();
     if matches!(controller, ControllerSpec::PidSmc(_)) && base.measurement.mode == Mode::Ideal {
-        // PID-SMC in ideal mode: groups of LANES consecutive samples (fixed by
-        // index, so independent of the thread count) stepped in SIMD lanes,
-        // each lane bit for bit its sample run alone.
-        let groups: Vec<usize> = (0..n_samples.div_ceil(LANES)).collect();
-        return groups
+        // PID-SMC in ideal mode: tasks of consecutive samples, each stepped
+        // in SIMD lane groups in lockstep (sharing the signals' evaluation),
+        // each lane bit for bit its sample run alone whatever the task.
+        let size = task_size(n_samples, rayon::current_num_threads());
+        let tasks: Vec<usize> = (0..n_samples.div_ceil(size)).collect();
+        return tasks
             .into_par_iter()
             .flat_map_iter(|g| {
-                let idx: Vec<usize> = (g * LANES..((g + 1) * LANES).min(n_samples)).collect();
+                let idx: Vec<usize> = (g * size..((g + 1) * size).min(n_samples)).collect();
                 let mut rows: Vec<Option<ArmRow>> = vec![None; idx.len()];
                 let mut todo = Vec::with_capacity(idx.len());
                 let mut scs = Vec::with_capacity(idx.len());
@@ -155,6 +156,20 @@ pub fn run_arm_batch(
         })
         .collect()
 }
+
+/// Samples per task of a lane batch of `n_samples` on `threads`: whole
+/// lane groups, a task per thread while that is at most
+/// [`MAX_TASK_GROUPS`] groups (the more groups a task holds, the more
+/// share each step's signals; the cap keeps the tasks many in a large
+/// batch, for the balance between threads).
+fn task_size(n_samples: usize, threads: usize) -> usize {
+    let groups = n_samples.div_ceil(LANES);
+    let per_task = groups.div_ceil(threads.max(1)).clamp(1, MAX_TASK_GROUPS);
+    per_task * LANES
+}
+
+/// The most lane groups in one task of [`run_arm_batch`].
+const MAX_TASK_GROUPS: usize = 16;
 
 #[cfg(test)]
 mod tests {

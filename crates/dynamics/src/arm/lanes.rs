@@ -9,10 +9,13 @@
 //! A group runs in lanes when every sample is ideal-mode, unrecorded, on
 //! the same step grid (steps, event steps, disturbance switch-on steps, the
 //! `max |e|` window) and the same kinematics; otherwise (and for the other
-//! laws) each sample runs alone.
+//! laws) each sample runs alone. The groups of one call step in lockstep,
+//! so that the groups with the same signals (reference and disturbance,
+//! the usual case of a sweep) share one evaluation of them per step, as
+//! the SCARA's `closed_loop::lockstep` does.
 
 use super::laws::{ArmLaw, Motors};
-use super::run::{runaway, simulate_arm, ArmOutput, Nodes, Setup};
+use super::run::{runaway_bound, simulate_arm, ArmOutput, Nodes, Setup};
 use super::scenario::ArmScenario;
 use crate::closed_loop::{SimOptions, Status};
 use crate::controllers::ControllerSpec;
@@ -23,44 +26,62 @@ use crate::multibody::tree::{aba, Kinematics, RigidInertia, TreeWork};
 use crate::real::{Lane, Lanes, Real, LANES};
 use crate::simd::Arch;
 
-/// The lane-group run of `scs` (at most [`LANES`]) under `controller`,
-/// one result per sample; each equals `simulate_arm(sc, controller, opts)`
-/// bit for bit.
+/// Steps between two polls of the interrupt callback.
+const INTERRUPT_EVERY: usize = 1024;
+
+/// The runs of `scs` under `controller`, one result per sample, each equal
+/// to `simulate_arm(sc, controller, opts)` bit for bit: consecutive
+/// set-up samples in lane groups of up to [`LANES`], the groups stepped in
+/// lockstep.
 pub(super) fn simulate_lanes(
     scs: &[ArmScenario],
     controller: &ControllerSpec,
     opts: &SimOptions,
 ) -> Vec<Result<ArmOutput>> {
-    assert!(!scs.is_empty() && scs.len() <= LANES);
-    let alone = || scs.iter().map(|sc| simulate_arm(sc, controller, opts)).collect();
+    let alone = |sc: &ArmScenario| simulate_arm(sc, controller, opts);
     if opts.record_every > 0 || scs.iter().any(|sc| sc.measurement.mode != Mode::Ideal) {
-        return alone();
+        return scs.iter().map(alone).collect();
     }
     // Each sample's set-up; the failed ones report their error, the others
-    // run together.
+    // run in groups.
     let setups: Vec<Result<Setup>> = scs.iter().map(|sc| Setup::new(sc, controller, opts)).collect();
     let ok: Vec<usize> = (0..scs.len()).filter(|&i| setups[i].is_ok()).collect();
-    if ok.is_empty() {
-        return setups
-            .into_iter()
-            .map(|s| Err(s.err().expect("every set-up failed")))
+    let mut outs: Vec<Option<Result<ArmOutput>>> = (0..scs.len()).map(|_| None).collect();
+    for (i, s) in setups.iter().enumerate() {
+        if let Err(e) = s {
+            outs[i] = Some(Err(e.clone()));
+        }
+    }
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for chunk in ok.chunks(LANES) {
+        let group: Vec<(&ArmScenario, &Setup)> = chunk
+            .iter()
+            .map(|&i| (&scs[i], setups[i].as_ref().expect("set up")))
             .collect();
+        if compatible(&group) {
+            groups.push(chunk.to_vec());
+        } else {
+            for &i in chunk {
+                outs[i] = Some(alone(&scs[i]));
+            }
+        }
     }
-    let group: Vec<(&ArmScenario, &Setup)> = ok
+    let members: Vec<Vec<(&ArmScenario, &Setup)>> = groups
         .iter()
-        .map(|&i| (&scs[i], setups[i].as_ref().expect("set up")))
-        .collect();
-    if !compatible(&group) {
-        return alone();
-    }
-    let outs = run_group(&group, opts);
-    let mut outs = outs.into_iter();
-    setups
-        .into_iter()
-        .map(|s| match s {
-            Ok(_) => outs.next().expect("one output per sample"),
-            Err(e) => Err(e),
+        .map(|g| {
+            g.iter()
+                .map(|&i| (&scs[i], setups[i].as_ref().expect("set up")))
+                .collect()
         })
+        .collect();
+    let results = run_lockstep(&members, opts);
+    for (g, rs) in groups.iter().zip(results) {
+        for (&i, r) in g.iter().zip(rs) {
+            outs[i] = Some(r);
+        }
+    }
+    outs.into_iter()
+        .map(|o| o.expect("one output per sample"))
         .collect()
 }
 
@@ -112,12 +133,12 @@ struct Plant {
     coulomb: Vec<Lanes>,
 }
 
-struct Lp<'a> {
+struct Lp {
     n: usize,
-    kin: &'a Kinematics,
-    gains: &'a Gains,
-    motors: &'a [Vec<Lanes>; 3],
-    u_max: &'a [Lanes],
+    kin: Kinematics,
+    gains: Gains,
+    motors: [Vec<Lanes>; 3],
+    u_max: Vec<Lanes>,
     ws: TreeWork<Lanes>,
     u: Vec<Lanes>,
     u_app: Vec<Lanes>,
@@ -125,7 +146,7 @@ struct Lp<'a> {
     tau: Vec<Lanes>,
 }
 
-impl Lp<'_> {
+impl Lp {
     /// [`super::run`]'s `Loop::eval` for PID-SMC (behind its filter), lane
     /// by lane: the same operations in the same order.
     // Always inlined, into `Group::stage_body` (see there).
@@ -155,14 +176,14 @@ impl Lp<'_> {
             self.u_app[i] = Lanes::from_fn(|l| v.0[l].clamp(-m.0[l], m.0[l]));
         }
         // acceleration: friction, the torque, ABA with the rotors.
-        let [inertia, damping, tpv] = self.motors;
+        let [inertia, damping, tpv] = &self.motors;
         for i in 0..n {
             let fric = plant.viscous[i] * qd[i] + plant.coulomb[i] * qd[i].sgn();
             self.tau[i] = tpv[i] * self.u_app[i] - fric - damping[i] * qd[i] - tau_d[i];
         }
         aba(
             simd,
-            self.kin,
+            &self.kin,
             &plant.bodies,
             &mut self.ws,
             q,
@@ -172,7 +193,7 @@ impl Lp<'_> {
             &mut self.qdd,
         );
         // The law (eqs 25-28).
-        let g = self.gains;
+        let g = &self.gains;
         let [rq, rqd, rqdd] = r;
         for i in 0..n {
             let e = rq[i] - q[i];
@@ -193,66 +214,134 @@ impl Lp<'_> {
     }
 }
 
-/// One lane's boundary-sampled metrics (as `Boundary` of a lone run).
+/// A group's boundary-sampled metrics (as `Boundary` of a lone run), lane
+/// by lane in vectors: a lane that ran away keeps being updated, and its
+/// values are dropped (its outputs are NaN).
 struct LaneMetrics {
-    max_error: Vec<f64>,
-    variation: Vec<f64>,
-    prev_u: Option<Vec<f64>>,
-    /// Steps taken when the lane ran away.
-    diverged: Option<usize>,
+    max_error: Vec<Lanes>,
+    variation: Vec<Lanes>,
+    /// The last boundary's `u_app`, once observed.
+    prev_u: Option<Vec<Lanes>>,
+    /// Per sample: the steps taken when it ran away.
+    diverged: Vec<Option<usize>>,
 }
 
 impl LaneMetrics {
-    fn observe(&mut self, in_window: bool, e: &[f64], u_app: &[f64]) {
+    fn new(n: usize, width: usize) -> Self {
+        Self {
+            max_error: vec![Lanes::splat(0.0); n],
+            variation: vec![Lanes::splat(0.0); n],
+            prev_u: None,
+            diverged: vec![None; width],
+        }
+    }
+
+    /// Boundary `e = r - q`, `u_app`: the operations of `Boundary::observe`.
+    fn observe(&mut self, in_window: bool, r: &[Lanes], q: &[Lanes], u_app: &[Lanes]) {
         if in_window {
-            for (m, v) in self.max_error.iter_mut().zip(e) {
-                *m = m.max(v.abs());
+            for ((m, &r), &q) in self.max_error.iter_mut().zip(r).zip(q) {
+                let e = (r - q).abs();
+                *m = Lanes::from_fn(|l| m.0[l].max(e.0[l]));
             }
         }
         match self.prev_u.as_mut() {
             Some(p) => {
-                for i in 0..p.len() {
-                    self.variation[i] += (u_app[i] - p[i]).abs();
+                for ((v, p), &u) in self.variation.iter_mut().zip(p.iter_mut()).zip(u_app) {
+                    *v = *v + (u - *p).abs();
+                    *p = u;
                 }
-                p.copy_from_slice(u_app);
             }
             None => self.prev_u = Some(u_app.to_vec()),
         }
     }
+
+    /// Marks the samples whose state `x` ran away at step `step` (the
+    /// test of `runaway`, in lanes, `limits` its [`runaway_bound`]s);
+    /// returns whether one still runs.
+    fn check_runaway(&mut self, x: &[Lanes], limits: &[f64], step: usize) -> bool {
+        let mut bad = [false; LANES];
+        for (v, &limit) in x.iter().zip(limits) {
+            for l in 0..LANES {
+                let m = v.0[l].abs();
+                bad[l] |= m.is_nan() | (m > limit);
+            }
+        }
+        let mut live = false;
+        for (l, d) in self.diverged.iter_mut().enumerate() {
+            if d.is_none() {
+                if bad[l] {
+                    *d = Some(step + 1);
+                } else {
+                    live = true;
+                }
+            }
+        }
+        live
+    }
 }
 
-/// The reference and disturbance at the three RK4 nodes, per lane; shared
-/// (computed once) when every sample has the same signals.
-struct LaneNodes {
+/// The reference and disturbance at the three RK4 nodes, in lanes, for
+/// the groups of one signal class: the class's scenarios, one per lane
+/// (or one for every lane when the samples share their signals: then
+/// computed once for all the class's groups).
+struct LaneNodes<'a> {
+    scs: Vec<&'a ArmScenario>,
+    on_step: &'a [usize],
+    n_steps: usize,
+    active: Vec<bool>,
     per_lane: Vec<Nodes>,
-    shared: bool,
     r: [[Vec<Lanes>; 3]; 3],
     tau_d: [Vec<Lanes>; 3],
 }
 
-impl LaneNodes {
-    fn new(group: &[(&ArmScenario, &Setup)], n: usize) -> Self {
-        let sc0 = group[0].0;
-        let shared = group
-            .iter()
-            .all(|(sc, _)| sc.trajectory == sc0.trajectory && sc.disturbance == sc0.disturbance);
+impl<'a> LaneNodes<'a> {
+    /// The class of `group`: shared signals when its samples all have the
+    /// first one's.
+    fn of(group: &[(&'a ArmScenario, &'a Setup)], n: usize) -> Self {
+        let (sc0, s0) = group[0];
+        let scs = if shares_signals(group) {
+            vec![sc0]
+        } else {
+            group.iter().map(|(sc, _)| *sc).collect()
+        };
         let z = || vec![Lanes::splat(0.0); n];
         Self {
-            per_lane: (0..if shared { 1 } else { group.len() })
-                .map(|_| Nodes::new(n))
-                .collect(),
-            shared,
+            per_lane: scs.iter().map(|_| Nodes::new(n)).collect(),
+            scs,
+            on_step: &s0.on_step,
+            n_steps: s0.n_steps,
+            active: vec![false; s0.on_step.len()],
             r: std::array::from_fn(|_| [z(), z(), z()]),
             tau_d: [z(), z(), z()],
         }
     }
 
-    /// As a lone run's: node 0 filled at step 0, advanced after; nodes 1
-    /// and 2 filled; then packed into lanes.
-    fn step(&mut self, group: &[(&ArmScenario, &Setup)], step: usize, dt: f64, active: &[bool]) {
+    /// Whether `group` (its samples sharing their signals) can use this
+    /// class's nodes.
+    fn serves(&self, group: &[(&ArmScenario, &Setup)]) -> bool {
+        let (sc0, s0) = group[0];
+        self.scs.len() == 1
+            && shares_signals(group)
+            && sc0.trajectory == self.scs[0].trajectory
+            && sc0.disturbance == self.scs[0].disturbance
+            && s0.on_step == self.on_step
+            && s0.n_steps == self.n_steps
+    }
+
+    /// Step `step`'s nodes, as a lone run's: node 0 filled at step 0,
+    /// advanced after; nodes 1 and 2 filled; then in lanes. At
+    /// `step == n_steps` only node 0 (the final boundary).
+    fn step(&mut self, step: usize, dt: f64) {
+        for (a, &s) in self.active.iter_mut().zip(self.on_step) {
+            *a = step >= s;
+        }
         let t = step as f64 * dt;
-        for (l, nodes) in self.per_lane.iter_mut().enumerate() {
-            let sc = group[l].0;
+        let active = &self.active;
+        for (sc, nodes) in self.scs.iter().zip(&mut self.per_lane) {
+            if step == self.n_steps {
+                nodes.fill(sc, 0, t, active);
+                continue;
+            }
             if step == 0 {
                 nodes.fill(sc, 0, t, active);
             } else {
@@ -261,28 +350,28 @@ impl LaneNodes {
             nodes.fill(sc, 1, t + 0.5 * dt, active);
             nodes.fill(sc, 2, (step + 1) as f64 * dt, active);
         }
-        self.pack(group.len());
+        self.pack(if step == self.n_steps { 1 } else { 3 });
     }
 
-    /// Only node 0, at the final boundary.
-    fn last(&mut self, group: &[(&ArmScenario, &Setup)], t: f64, active: &[bool]) {
-        for (l, nodes) in self.per_lane.iter_mut().enumerate() {
-            nodes.fill(group[l].0, 0, t, active);
-        }
-        self.pack(group.len());
-    }
-
-    fn pack(&mut self, len: usize) {
-        let shared = self.shared;
-        let src = |l: usize| if shared { 0 } else { l.min(len - 1) };
-        for node in 0..3 {
+    /// Nodes `0..count` in lanes.
+    fn pack(&mut self, count: usize) {
+        let len = self.per_lane.len();
+        for node in 0..count {
             for row in 0..3 {
                 for (j, o) in self.r[node][row].iter_mut().enumerate() {
-                    *o = Lanes::from_fn(|l| self.per_lane[src(l)].r[node][row][j]);
+                    *o = if len == 1 {
+                        Lanes::splat(self.per_lane[0].r[node][row][j])
+                    } else {
+                        Lanes::from_fn(|l| self.per_lane[l.min(len - 1)].r[node][row][j])
+                    };
                 }
             }
             for (j, o) in self.tau_d[node].iter_mut().enumerate() {
-                *o = Lanes::from_fn(|l| self.per_lane[src(l)].tau_d[node][j]);
+                *o = if len == 1 {
+                    Lanes::splat(self.per_lane[0].tau_d[node][j])
+                } else {
+                    Lanes::from_fn(|l| self.per_lane[l.min(len - 1)].tau_d[node][j])
+                };
             }
         }
     }
@@ -293,71 +382,155 @@ impl LaneNodes {
     }
 }
 
+/// Whether every sample of `group` has the first one's signals.
+fn shares_signals(group: &[(&ArmScenario, &Setup)]) -> bool {
+    let sc0 = group[0].0;
+    group
+        .iter()
+        .all(|(sc, _)| sc.trajectory == sc0.trajectory && sc.disturbance == sc0.disturbance)
+}
+
 /// A lane group's state between steps: everything [`Group::step`] reads
 /// and writes.
-struct Group<'g, 'a> {
+struct Group<'a> {
     arch: Arch,
-    group: &'g [(&'a ArmScenario, &'a Setup)],
+    /// The samples' first set-up (phases, window, steps).
     s0: &'a Setup,
-    n: usize,
+    /// The group's [`LaneNodes`] among those of the lockstep.
+    class: usize,
     dt: f64,
-    n_steps: usize,
-    lp: Lp<'g>,
-    plants: &'g [Plant],
+    lp: Lp,
+    plants: Vec<Plant>,
     x: Vec<Lanes>,
     /// The current stage's derivative, the weighted sum of the stages so
     /// far, the current stage's state.
     k: Vec<Lanes>,
     sum: Vec<Lanes>,
     tmp: Vec<Lanes>,
-    metrics: Vec<LaneMetrics>,
-    nodes: LaneNodes,
-    active: Vec<bool>,
+    /// [`runaway_bound`] of each state.
+    limits: Vec<f64>,
+    metrics: LaneMetrics,
     phase: usize,
-    /// One lane's `e`, `u_app` and state.
-    e: Vec<f64>,
-    ua: Vec<f64>,
-    xl: Vec<f64>,
+    /// Whether a lane still runs.
+    live: bool,
 }
 
-impl Group<'_, '_> {
-    /// Step `step` (`step == n_steps`: only the boundary at `t_final`, its
-    /// metrics); returns whether a lane still runs.
-    fn step(&mut self, step: usize) -> bool {
-        let last = step == self.n_steps;
+impl<'a> Group<'a> {
+    /// The group's plant, gains, motors and initial state in lanes.
+    fn new(group: &[(&'a ArmScenario, &'a Setup)], class: usize, opts: &SimOptions) -> Self {
+        let (sc0, s0) = group[0];
+        let n = sc0.dof();
+        let ArmLaw::PidSmc {
+            gains: [kp, kd1, kd2, k, ki, a1, a2],
+            gamma,
+        } = &s0.law
+        else {
+            unreachable!("compatible() admits PID-SMC only")
+        };
+        let splat = |v: &Vec<f64>| v.iter().map(|&x| Lanes::splat(x)).collect::<Vec<_>>();
+        let gains = Gains {
+            kp: splat(kp),
+            kd1: splat(kd1),
+            kd2: splat(kd2),
+            k: splat(k),
+            ki: splat(ki),
+            a1: splat(a1),
+            a2: splat(a2),
+            gamma: splat(gamma),
+        };
+        let per_joint = |f: &dyn Fn(&Motors) -> &Vec<f64>| -> Vec<Lanes> {
+            (0..n).map(|i| lanes_of(group, |_, s| f(&s.motors)[i])).collect()
+        };
+        let motors = [
+            per_joint(&|m| &m.inertia),
+            per_joint(&|m| &m.damping),
+            per_joint(&|m| &m.torque_per_volt),
+        ];
+        let u_max: Vec<Lanes> = (0..n)
+            .map(|i| lanes_of(group, |sc, _| sc.actuator.u_max[i]))
+            .collect();
+        let plants: Vec<Plant> = (0..s0.phases.len())
+            .map(|p| Plant {
+                bodies: (0..n)
+                    .map(|i| {
+                        RigidInertia::<Lanes>::from_lanes(|l| {
+                            RigidInertia::of(&pick(group, l).1.phases[p].1.bodies[i].inertia)
+                        })
+                    })
+                    .collect(),
+                viscous: (0..n)
+                    .map(|i| lanes_of(group, |_, s| s.phases[p].1.joints[i].viscous))
+                    .collect(),
+                coulomb: (0..n)
+                    .map(|i| lanes_of(group, |_, s| s.phases[p].1.joints[i].coulomb))
+                    .collect(),
+            })
+            .collect();
+        let len = 6 * n; // [q, qd, u_f, iae, isv, xc]: PID-SMC has n states
+        let mut x = vec![Lanes::splat(0.0); len];
+        for i in 0..n {
+            x[i] = lanes_of(group, |sc, _| sc.initial_q[i]);
+            x[n + i] = lanes_of(group, |sc, _| sc.initial_qd[i]);
+        }
+        // (PID-SMC's initial integral state is 0, as `ArmLaw::initial_state`.)
+        let z = || vec![Lanes::splat(0.0); n];
+        let lp = Lp {
+            n,
+            kin: Kinematics::of(&s0.phases[0].1),
+            gains,
+            motors,
+            u_max,
+            ws: TreeWork::new(n),
+            u: z(),
+            u_app: z(),
+            qdd: z(),
+            tau: z(),
+        };
+        let z = || vec![Lanes::splat(0.0); len];
+        Self {
+            arch: Arch::active(),
+            s0,
+            class,
+            dt: opts.dt,
+            lp,
+            plants,
+            x,
+            k: z(),
+            sum: z(),
+            tmp: z(),
+            limits: (0..len).map(|i| runaway_bound(i, n)).collect(),
+            metrics: LaneMetrics::new(n, group.len()),
+            phase: 0,
+            live: true,
+        }
+    }
+
+    /// Step `step` with its `nodes` (`step == n_steps`: only the boundary
+    /// at `t_final`, its metrics); then `live` says whether a lane still
+    /// runs.
+    fn step(&mut self, step: usize, nodes: &LaneNodes<'_>) {
         let s0 = self.s0;
+        let last = step == s0.n_steps;
         while self.phase + 1 < s0.phases.len() && s0.phases[self.phase + 1].0 <= step {
             self.phase += 1;
         }
-        for (a, &s) in self.active.iter_mut().zip(&s0.on_step) {
-            *a = step >= s;
-        }
-        if last {
-            self.nodes.last(self.group, step as f64 * self.dt, &self.active);
-        } else {
-            self.nodes.step(self.group, step, self.dt, &self.active);
-        }
-        self.stage(0);
+        self.stage(0, nodes);
+        let n = self.lp.n;
         let in_window = step >= s0.settle_step || last;
-        observe(
-            &mut self.metrics,
-            &self.nodes.r[0][0],
-            &self.x,
-            &self.lp.u_app,
-            in_window,
-            (&mut self.e, &mut self.ua),
-        );
+        self.metrics
+            .observe(in_window, &nodes.r[0][0], &self.x[..n], &self.lp.u_app);
         if last {
-            return false;
+            self.live = false;
+            return;
         }
         for s in 1..STAGES.len() {
-            self.stage(s);
+            self.stage(s, nodes);
         }
         let sixth = Lanes::splat(self.dt / 6.0);
         for (x, &d) in self.x.iter_mut().zip(&self.sum) {
             *x = *x + sixth * d;
         }
-        check_runaway(&mut self.metrics, &self.x, &mut self.xl, self.n, step)
+        self.live = self.metrics.check_runaway(&self.x, &self.limits, step);
     }
 
     /// RK4 stage `s` of the step on the group's instruction set: one
@@ -366,8 +539,12 @@ impl Group<'_, '_> {
     /// steps inlined them once per stage and multiplied the crate's build
     /// time).
     #[inline(never)]
-    fn stage(&mut self, s: usize) {
-        self.arch.dispatch(Stage { group: self, s });
+    fn stage(&mut self, s: usize, nodes: &LaneNodes<'_>) {
+        self.arch.dispatch(Stage {
+            group: self,
+            nodes,
+            s,
+        });
     }
 
     /// [`Group::stage`]'s work: the stage's state, its derivative into
@@ -375,7 +552,7 @@ impl Group<'_, '_> {
     // Always inlined, into `Stage::with_simd`, so that it is compiled for
     // each instruction set (`crate::simd`).
     #[inline(always)]
-    fn stage_body<S: pulp::Simd>(&mut self, simd: S, s: usize) {
+    fn stage_body<S: pulp::Simd>(&mut self, simd: S, nodes: &LaneNodes<'_>, s: usize) {
         let (node, c, w) = STAGES[s];
         let plant = &self.plants[self.phase];
         let input: &[Lanes] = if s == 0 {
@@ -388,14 +565,8 @@ impl Group<'_, '_> {
             }
             &self.tmp
         };
-        self.lp.eval(
-            simd,
-            plant,
-            input,
-            self.nodes.r(node),
-            &self.nodes.tau_d[node],
-            &mut self.k,
-        );
+        self.lp
+            .eval(simd, plant, input, nodes.r(node), &nodes.tau_d[node], &mut self.k);
         if s == 0 {
             self.sum.copy_from_slice(&self.k);
         } else {
@@ -405,51 +576,50 @@ impl Group<'_, '_> {
             }
         }
     }
-}
 
-/// The metrics of the lanes still running at a step boundary.
-fn observe(
-    metrics: &mut [LaneMetrics],
-    r: &[Lanes],
-    x: &[Lanes],
-    u_app: &[Lanes],
-    in_window: bool,
-    (e, ua): (&mut [f64], &mut [f64]),
-) {
-    for (l, m) in metrics.iter_mut().enumerate() {
-        if m.diverged.is_none() {
-            for i in 0..e.len() {
-                e[i] = r[i].0[l] - x[i].0[l];
-                ua[i] = u_app[i].0[l];
-            }
-            m.observe(in_window, e, ua);
-        }
+    /// The samples' outputs.
+    fn outputs(self, group: &[(&ArmScenario, &Setup)]) -> Vec<Result<ArmOutput>> {
+        let n = self.lp.n;
+        let (x, dt, m) = (&self.x, self.dt, &self.metrics);
+        let lane = |v: &[Lanes], l: usize| v.iter().map(|x| x.0[l]).collect::<Vec<f64>>();
+        (0..group.len())
+            .map(|l| {
+                let nan = vec![f64::NAN; n];
+                Ok(match m.diverged[l] {
+                    Some(steps) => ArmOutput {
+                        status: Status::Diverged,
+                        diverged_at: Some(steps as f64 * dt),
+                        steps,
+                        iae: nan.clone(),
+                        isv: nan.clone(),
+                        max_error: nan.clone(),
+                        chattering: nan,
+                        recording: None,
+                    },
+                    None => {
+                        let sc = group[l].0;
+                        ArmOutput {
+                            status: Status::Ok,
+                            diverged_at: None,
+                            steps: self.s0.n_steps,
+                            iae: lane(&x[3 * n..4 * n], l),
+                            isv: lane(&x[4 * n..5 * n], l),
+                            max_error: lane(&m.max_error, l),
+                            chattering: lane(&m.variation, l).iter().map(|v| v / sc.t_final).collect(),
+                            recording: None,
+                        }
+                    }
+                })
+            })
+            .collect()
     }
-}
-
-/// Marks the lanes whose state ran away at step `step`; returns whether
-/// a lane still runs.
-fn check_runaway(metrics: &mut [LaneMetrics], x: &[Lanes], xl: &mut [f64], n: usize, step: usize) -> bool {
-    let mut live = false;
-    for (l, m) in metrics.iter_mut().enumerate() {
-        if m.diverged.is_none() {
-            for (o, v) in xl.iter_mut().zip(x) {
-                *o = v.0[l];
-            }
-            if runaway(xl, n) {
-                m.diverged = Some(step + 1);
-            } else {
-                live = true;
-            }
-        }
-    }
-    live
 }
 
 /// One RK4 stage of a [`Group`], as the operation that [`Arch::dispatch`]
 /// compiles for each instruction set.
-struct Stage<'b, 'g, 'a> {
-    group: &'b mut Group<'g, 'a>,
+struct Stage<'b, 'a, 'n> {
+    group: &'b mut Group<'a>,
+    nodes: &'b LaneNodes<'n>,
     s: usize,
 }
 
@@ -457,160 +627,58 @@ impl pulp::WithSimd for Stage<'_, '_, '_> {
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
-        self.group.stage_body(simd, self.s);
+        self.group.stage_body(simd, self.nodes, self.s);
     }
 }
 
-fn run_group(group: &[(&ArmScenario, &Setup)], opts: &SimOptions) -> Vec<Result<ArmOutput>> {
-    let arch = Arch::active();
-    let (sc0, s0) = group[0];
-    let n = sc0.dof();
-    let width = group.len();
-    let dt = opts.dt;
-    let n_steps = s0.n_steps;
-    let kin = Kinematics::of(&s0.phases[0].1);
-    let ArmLaw::PidSmc {
-        gains: [kp, kd1, kd2, k, ki, a1, a2],
-        gamma,
-    } = &s0.law
-    else {
-        unreachable!("compatible() admits PID-SMC only")
-    };
-    let splat = |v: &Vec<f64>| v.iter().map(|&x| Lanes::splat(x)).collect::<Vec<_>>();
-    let gains = Gains {
-        kp: splat(kp),
-        kd1: splat(kd1),
-        kd2: splat(kd2),
-        k: splat(k),
-        ki: splat(ki),
-        a1: splat(a1),
-        a2: splat(a2),
-        gamma: splat(gamma),
-    };
-    let per_joint = |f: &dyn Fn(&Motors) -> &Vec<f64>| -> Vec<Lanes> {
-        (0..n).map(|i| lanes_of(group, |_, s| f(&s.motors)[i])).collect()
-    };
-    let motors = [
-        per_joint(&|m| &m.inertia),
-        per_joint(&|m| &m.damping),
-        per_joint(&|m| &m.torque_per_volt),
-    ];
-    let u_max: Vec<Lanes> = (0..n)
-        .map(|i| lanes_of(group, |sc, _| sc.actuator.u_max[i]))
-        .collect();
-    let plants: Vec<Plant> = (0..s0.phases.len())
-        .map(|p| Plant {
-            bodies: (0..n)
-                .map(|i| {
-                    RigidInertia::<Lanes>::from_lanes(|l| {
-                        RigidInertia::of(&pick(group, l).1.phases[p].1.bodies[i].inertia)
-                    })
-                })
-                .collect(),
-            viscous: (0..n)
-                .map(|i| lanes_of(group, |_, s| s.phases[p].1.joints[i].viscous))
-                .collect(),
-            coulomb: (0..n)
-                .map(|i| lanes_of(group, |_, s| s.phases[p].1.joints[i].coulomb))
-                .collect(),
-        })
-        .collect();
-    let len = 6 * n; // [q, qd, u_f, iae, isv, xc]: PID-SMC has n states
-    let mut x = vec![Lanes::splat(0.0); len];
-    for i in 0..n {
-        x[i] = lanes_of(group, |sc, _| sc.initial_q[i]);
-        x[n + i] = lanes_of(group, |sc, _| sc.initial_qd[i]);
+/// Every lane group of `groups` (each compatible) stepped to its end, in
+/// lockstep: each step's nodes computed once per signal class, then every
+/// group still running steps. A lane that runs away stops counting (its
+/// group goes on while another lane runs).
+fn run_lockstep(groups: &[Vec<(&ArmScenario, &Setup)>], opts: &SimOptions) -> Vec<Vec<Result<ArmOutput>>> {
+    let mut classes: Vec<LaneNodes<'_>> = Vec::new();
+    let mut runs: Vec<Group<'_>> = Vec::with_capacity(groups.len());
+    for group in groups {
+        let n = group[0].0.dof();
+        let class = match classes.iter().position(|c| c.serves(group)) {
+            Some(c) => c,
+            None => {
+                classes.push(LaneNodes::of(group, n));
+                classes.len() - 1
+            }
+        };
+        runs.push(Group::new(group, class, opts));
     }
-    // (PID-SMC's initial integral state is 0, as `ArmLaw::initial_state`.)
-    let lp = Lp {
-        n,
-        kin: &kin,
-        gains: &gains,
-        motors: &motors,
-        u_max: &u_max,
-        ws: TreeWork::new(n),
-        u: vec![Lanes::splat(0.0); n],
-        u_app: vec![Lanes::splat(0.0); n],
-        qdd: vec![Lanes::splat(0.0); n],
-        tau: vec![Lanes::splat(0.0); n],
-    };
-    let z = || vec![Lanes::splat(0.0); len];
-    let mut g = Group {
-        arch,
-        group,
-        s0,
-        n,
-        dt,
-        n_steps,
-        lp,
-        plants: &plants,
-        x,
-        k: z(),
-        sum: z(),
-        tmp: z(),
-        metrics: (0..width)
-            .map(|_| LaneMetrics {
-                max_error: vec![0.0; n],
-                variation: vec![0.0; n],
-                prev_u: None,
-                diverged: None,
-            })
-            .collect(),
-        nodes: LaneNodes::new(group, n),
-        active: vec![false; s0.on_step.len()],
-        phase: 0,
-        e: vec![0.0; n],
-        ua: vec![0.0; n],
-        xl: vec![0.0; len],
-    };
-    for step in 0..n_steps {
-        if step % 1024 == 0 {
+    let steps = runs.iter().map(|g| g.s0.n_steps).max().unwrap_or(0);
+    let mut needed = vec![false; classes.len()];
+    for step in 0..=steps {
+        if step % INTERRUPT_EVERY == 0 && step < steps {
             if let Some(stop) = opts.interrupt {
                 if stop() {
-                    return (0..width).map(|_| Err(Error::Interrupted)).collect();
+                    return groups
+                        .iter()
+                        .map(|g| g.iter().map(|_| Err(Error::Interrupted)).collect())
+                        .collect();
                 }
             }
         }
-        if !g.step(step) {
+        needed.fill(false);
+        for g in runs.iter().filter(|g| g.live && step <= g.s0.n_steps) {
+            needed[g.class] = true;
+        }
+        if !needed.contains(&true) {
             break;
         }
+        for (c, _) in classes.iter_mut().zip(&needed).filter(|(_, &need)| need) {
+            c.step(step, opts.dt);
+        }
+        for g in runs.iter_mut().filter(|g| g.live && step <= g.s0.n_steps) {
+            g.step(step, &classes[g.class]);
+        }
     }
-    // The boundary at t_final for the lanes still running.
-    if g.metrics.iter().any(|m| m.diverged.is_none()) {
-        g.step(n_steps);
-    }
-    let x = &g.x;
-    g.metrics
-        .into_iter()
-        .enumerate()
-        .map(|(l, m)| {
-            let nan = vec![f64::NAN; n];
-            Ok(match m.diverged {
-                Some(steps) => ArmOutput {
-                    status: Status::Diverged,
-                    diverged_at: Some(steps as f64 * dt),
-                    steps,
-                    iae: nan.clone(),
-                    isv: nan.clone(),
-                    max_error: nan.clone(),
-                    chattering: nan,
-                    recording: None,
-                },
-                None => {
-                    let sc = group[l].0;
-                    ArmOutput {
-                        status: Status::Ok,
-                        diverged_at: None,
-                        steps: n_steps,
-                        iae: (3 * n..4 * n).map(|i| x[i].0[l]).collect(),
-                        isv: (4 * n..5 * n).map(|i| x[i].0[l]).collect(),
-                        max_error: m.max_error,
-                        chattering: m.variation.iter().map(|v| v / sc.t_final).collect(),
-                        recording: None,
-                    }
-                }
-            })
-        })
+    runs.into_iter()
+        .zip(groups)
+        .map(|(g, group)| g.outputs(group))
         .collect()
 }
 

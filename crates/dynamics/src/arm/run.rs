@@ -272,16 +272,21 @@ impl Boundary {
 
 pub(super) fn runaway(x: &[f64], n: usize) -> bool {
     x.iter().enumerate().any(|(i, &v)| {
-        let limit = if i < n {
-            RUNAWAY_Q
-        } else if i < 2 * n {
-            RUNAWAY_QD
-        } else {
-            f64::MAX
-        };
         let m = v.abs();
-        m.is_nan() || m > limit
+        m.is_nan() || m > runaway_bound(i, n)
     })
+}
+
+/// The bound on `|x[i]|` of a state of `n` joints past which the run has
+/// run away (`q`, then `qd`; the other states only finite).
+pub(super) fn runaway_bound(i: usize, n: usize) -> f64 {
+    if i < n {
+        RUNAWAY_Q
+    } else if i < 2 * n {
+        RUNAWAY_QD
+    } else {
+        f64::MAX
+    }
 }
 
 /// A run's checked set-up: the law, the step count, the plant of each
