@@ -13,7 +13,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::build::{Inertial, JointSpec, JointType, LinkSpec, TreeSpec};
 use super::model::{Limits, Model, ModelResult, Motor};
-use super::spatial::Pose;
+use super::spatial::{placement_sin_cos, Pose};
 
 /// The convention of a DH table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -54,11 +54,15 @@ pub struct DhLink {
     pub motor: Option<Motor>,
 }
 
+/// The constant rotations of a DH row (quarter turns exact:
+/// [`placement_sin_cos`]).
 fn rz(t: f64) -> Pose {
-    Pose::rotation(Pose::axis_angle(&Vector3::z(), t))
+    let (s, c) = placement_sin_cos(t);
+    Pose::rotation(Pose::axis_rotation(&Vector3::z(), s, c))
 }
 fn rx(t: f64) -> Pose {
-    Pose::rotation(Pose::axis_angle(&Vector3::x(), t))
+    let (s, c) = placement_sin_cos(t);
+    Pose::rotation(Pose::axis_rotation(&Vector3::x(), s, c))
 }
 
 /// A [`Model`] from a DH table; joints `joint1..n`, links `link1..n` on a

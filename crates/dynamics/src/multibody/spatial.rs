@@ -27,6 +27,26 @@ pub fn join(a: &Vector3<f64>, l: &Vector3<f64>) -> Vector6<f64> {
     Vector6::new(a[0], a[1], a[2], l[0], l[1], l[2])
 }
 
+/// `(sin a, cos a)` of a constant placement angle (a URDF origin's `rpy`,
+/// a DH table's `alpha` and `theta`), a multiple of a quarter turn taken
+/// exactly (`docs/model.md`, "Exact quarter turns"): `rpy="1.5707963267948966
+/// 0 0"` and `alpha = pi/2` mean a quarter turn, but the double nearest
+/// `pi/2` is not it and its cosine is `6.1e-17`, not 0. Within `1e-15` rad
+/// of a multiple of `pi/2` the sine and cosine are the exact `0` and `+-1`,
+/// so the placement is a signed permutation that the dynamics kernel
+/// applies without arithmetic; any other angle's are `f64::sin_cos`'s.
+pub fn placement_sin_cos(angle: f64) -> (f64, f64) {
+    const QUARTER_TOL: f64 = 1e-15;
+    let (s, c) = angle.sin_cos();
+    if s.abs() < QUARTER_TOL {
+        (0.0, c.signum())
+    } else if c.abs() < QUARTER_TOL {
+        (s.signum(), 0.0)
+    } else {
+        (s, c)
+    }
+}
+
 /// The skew matrix `[x]` with `[x] y = x × y`.
 #[inline]
 pub fn skew(x: &Vector3<f64>) -> Matrix3<f64> {
@@ -116,19 +136,35 @@ impl Pose {
         }
     }
 
-    /// URDF `<origin xyz rpy>`: `R = Rz(yaw) Ry(pitch) Rx(roll)`.
+    /// URDF `<origin xyz rpy>`: `R = Rz(yaw) Ry(pitch) Rx(roll)` (nalgebra's
+    /// `Rotation3::from_euler_angles` formula), each angle's sine and cosine
+    /// by [`placement_sin_cos`] (quarter turns exact).
     pub fn from_xyz_rpy(xyz: [f64; 3], rpy: [f64; 3]) -> Self {
-        let r = nalgebra::Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
+        let (sr, cr) = placement_sin_cos(rpy[0]);
+        let (sp, cp) = placement_sin_cos(rpy[1]);
+        let (sy, cy) = placement_sin_cos(rpy[2]);
+        #[rustfmt::skip]
+        let rot = Matrix3::new(
+            cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+            sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+            -sp, cp * sr, cp * cr,
+        );
         Self {
-            rot: *r.matrix(),
+            rot,
             trans: Vector3::from(xyz),
         }
     }
 
     /// The rotation by `angle` about the unit `axis`.
     pub fn axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
-        // Rodrigues: R = I + sin a [k] + (1 - cos a) [k]^2
         let (s, c) = angle.sin_cos();
+        Self::axis_rotation(axis, s, c)
+    }
+
+    /// The rotation about the unit `axis` by the angle of sine `s` and
+    /// cosine `c`.
+    pub fn axis_rotation(axis: &Vector3<f64>, s: f64, c: f64) -> Matrix3<f64> {
+        // Rodrigues: R = I + sin a [k] + (1 - cos a) [k]^2
         let k = skew(axis);
         Matrix3::identity() + k * s + k * k * (1.0 - c)
     }
@@ -363,6 +399,31 @@ mod tests {
         let want = x.transpose() * i * x;
         let got = pose.articulated_to_parent(&i);
         assert!((want - got).abs().max() < 1e-13, "{}", (want - got).abs().max());
+    }
+
+    /// Placement angles within `1e-15` of a multiple of `pi/2` give the
+    /// exact sine and cosine; others are `f64::sin_cos`'s bits.
+    #[test]
+    fn placement_quarter_turns_are_exact() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        for (a, want) in [
+            (0.0, (0.0, 1.0)),
+            (FRAC_PI_2, (1.0, 0.0)),
+            (-FRAC_PI_2, (-1.0, 0.0)),
+            (PI, (0.0, -1.0)),
+            (-PI, (0.0, -1.0)),
+            (3.0 * FRAC_PI_2, (-1.0, 0.0)),
+            (FRAC_PI_2 * (1.0 + f64::EPSILON), (1.0, 0.0)),
+        ] {
+            assert_eq!(placement_sin_cos(a), want, "angle {a}");
+        }
+        for a in [0.3, -1.0, FRAC_PI_2 + 1e-9, 1e-12, PI - 1e-10] {
+            assert_eq!(placement_sin_cos(a), a.sin_cos(), "angle {a}");
+        }
+        // URDF rpy of a quarter turn: an exact signed permutation.
+        let r = Pose::from_xyz_rpy([0.0; 3], [FRAC_PI_2, 0.0, 0.0]).rot;
+        let want = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0);
+        assert_eq!(r, want);
     }
 
     fn pose() -> Pose {

@@ -87,6 +87,10 @@ pub(crate) struct JointKin {
 enum Rot0 {
     /// `R0 = 1`.
     Identity,
+    /// An exact quarter turn about `+e_k` by `sigma * pi/2` (`sigma =
+    /// +-1`): a signed permutation (URDF `rpy="+-pi/2 0 0"`, DH's
+    /// `Rx(+-pi/2)`, exact by [`super::spatial::placement_sin_cos`]).
+    Quarter(usize, f64),
     /// A rotation about `+e_k` with cosine and sine `(c, s)`: the entries
     /// off its plane are exact zeros and ones (URDF `rpy` with one
     /// non-zero angle, DH's `Rx(alpha)`), whatever rounding `c` and `s`
@@ -110,7 +114,11 @@ impl Rot0 {
                 && at(a, a) == at(b, b)
                 && at(a, b) == -at(b, a)
             {
-                return Rot0::Axis(k, at(a, a), at(b, a));
+                let (c, s) = (at(a, a), at(b, a));
+                if c == 0.0 && s.abs() == 1.0 {
+                    return Rot0::Quarter(k, s);
+                }
+                return Rot0::Axis(k, c, s);
             }
         }
         Rot0::General
@@ -431,6 +439,169 @@ fn axis_rotate<T: Real>(k: usize, c: T, s: T, i: &Articulated<T>) -> Articulated
     }
 }
 
+/// `Q I Q^T` of an articulated inertia for the quarter turn `Q` about
+/// `e_k` by `sigma * pi/2`: a signed permutation of the blocks' entries.
+#[inline(always)]
+fn quarter_rotate<T: Real>(k: usize, sigma: f64, i: &Articulated<T>) -> Articulated<T> {
+    match k {
+        0 => quarter_rotate_about::<T, 0>(sigma, i),
+        1 => quarter_rotate_about::<T, 1>(sigma, i),
+        _ => quarter_rotate_about::<T, 2>(sigma, i),
+    }
+}
+
+/// [`quarter_rotate`] about `e_K`. `Q` takes `e_a -> sigma e_b`, `e_b ->
+/// -sigma e_a` (`(a, b) = (K + 1, K + 2)`), so `(Q M Q^T)_ij = g_i g_j
+/// M_(src i)(src j)` with `src = (K, b, a)` and `g = (1, -sigma, sigma)`
+/// on `(K, a, b)`: the entries with both indices in the plane keep their
+/// sign or flip it whatever `sigma` is; those with one index `K` take
+/// the other's `g`.
+#[inline(always)]
+fn quarter_rotate_about<T: Real, const K: usize>(sigma: f64, i: &Articulated<T>) -> Articulated<T> {
+    let (a, b) = ((K + 1) % 3, (K + 2) % 3);
+    let src = |x: usize| {
+        if x == K {
+            K
+        } else if x == a {
+            b
+        } else {
+            a
+        }
+    };
+    let g = |x: usize| T::splat(if x == a { -sigma } else { sigma });
+    let entry = |r: usize, c: usize, v: T| match (r == K, c == K) {
+        (true, true) => v,
+        (false, false) if r == c => v,
+        (false, false) => -v,
+        (true, false) => g(c) * v,
+        (false, true) => g(r) * v,
+    };
+    let sym = |m: &S3<T>| -> S3<T> {
+        const UPPER: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+        build(|e| {
+            let (r, c) = UPPER[e];
+            entry(r, c, m[sidx(src(r), src(c))])
+        })
+    };
+    let full = |m: &M3<T>| -> M3<T> { build(|e| entry(e / 3, e % 3, m[3 * src(e / 3) + src(e % 3)])) };
+    Articulated {
+        a: sym(&i.a),
+        b: full(&i.b),
+        c: sym(&i.c),
+    }
+}
+
+/// A joint's rotation `R = R0 Rj(q)` at its current `q`, applied to
+/// 3-vectors: by its factors when the joint turns about a coordinate axis
+/// and `R0` is the identity or an exact quarter turn (a plane rotation,
+/// 4 multiplications, and a signed permutation, instead of the 9 of the
+/// full `R`), else by the full `R` (`r`; not computed for the factored
+/// joints, [`joint_pose`]).
+#[derive(Clone, Copy)]
+struct Frame<'a, T> {
+    axis: Axis,
+    rot0: Rot0,
+    r: &'a M3<T>,
+    /// `(sin q, cos q)`.
+    sc: &'a [T; 2],
+}
+
+impl<'a, T: Real> Frame<'a, T> {
+    #[inline(always)]
+    fn new(axis: Axis, j: &JointKin, r: &'a M3<T>, sc: &'a [T; 2]) -> Self {
+        Self {
+            axis,
+            rot0: j.rot0,
+            r,
+            sc,
+        }
+    }
+
+    /// Whether a joint's rotation is applied by its factors.
+    #[inline(always)]
+    fn factored(axis: &Axis, rot0: &Rot0) -> bool {
+        matches!(
+            (axis, rot0),
+            (Axis::RevUnit(_), Rot0::Identity | Rot0::Quarter(..))
+        )
+    }
+
+    /// `R x`.
+    #[inline(always)]
+    fn apply(&self, x: &V3<T>) -> V3<T> {
+        match (self.axis, self.rot0) {
+            (Axis::RevUnit(k), Rot0::Identity) => turn(k, self.sc, x, false),
+            (Axis::RevUnit(k), Rot0::Quarter(k0, sigma)) => {
+                quarter(k0, sigma, &turn(k, self.sc, x, false), false)
+            }
+            _ => mul(self.r, x),
+        }
+    }
+
+    /// `R^T x`.
+    #[inline(always)]
+    fn apply_t(&self, x: &V3<T>) -> V3<T> {
+        match (self.axis, self.rot0) {
+            (Axis::RevUnit(k), Rot0::Identity) => turn(k, self.sc, x, true),
+            (Axis::RevUnit(k), Rot0::Quarter(k0, sigma)) => {
+                turn(k, self.sc, &quarter(k0, sigma, x, true), true)
+            }
+            _ => mul_t(self.r, x),
+        }
+    }
+}
+
+/// `Rk(q) x` (or `Rk(q)^T x`) for the rotation about `e_k` with `sc = (sin
+/// q, cos q)`.
+#[inline(always)]
+fn turn<T: Real>(k: usize, sc: &[T; 2], x: &V3<T>, transpose: bool) -> V3<T> {
+    match k {
+        0 => turn_about::<T, 0>(sc, x, transpose),
+        1 => turn_about::<T, 1>(sc, x, transpose),
+        _ => turn_about::<T, 2>(sc, x, transpose),
+    }
+}
+
+#[inline(always)]
+fn turn_about<T: Real, const K: usize>(sc: &[T; 2], x: &V3<T>, transpose: bool) -> V3<T> {
+    let (a, b) = ((K + 1) % 3, (K + 2) % 3);
+    let [s, c] = *sc;
+    let mut o = *x;
+    if transpose {
+        o[a] = x[a] * c + x[b] * s;
+        o[b] = x[b] * c - x[a] * s;
+    } else {
+        o[a] = x[a] * c - x[b] * s;
+        o[b] = x[a] * s + x[b] * c;
+    }
+    o
+}
+
+/// `Q x` (or `Q^T x`) for the quarter turn `Q` about `e_k` by `sigma *
+/// pi/2` ([`quarter_rotate_about`]'s `Q`).
+#[inline(always)]
+fn quarter<T: Real>(k: usize, sigma: f64, x: &V3<T>, transpose: bool) -> V3<T> {
+    match k {
+        0 => quarter_about::<T, 0>(sigma, x, transpose),
+        1 => quarter_about::<T, 1>(sigma, x, transpose),
+        _ => quarter_about::<T, 2>(sigma, x, transpose),
+    }
+}
+
+#[inline(always)]
+fn quarter_about<T: Real, const K: usize>(sigma: f64, x: &V3<T>, transpose: bool) -> V3<T> {
+    let (a, b) = ((K + 1) % 3, (K + 2) % 3);
+    let (ga, gb) = if transpose {
+        (sigma, -sigma)
+    } else {
+        (-sigma, sigma)
+    };
+    let mut o = *x;
+    o[a] = T::splat(ga) * x[b];
+    o[b] = T::splat(gb) * x[a];
+    o
+}
+
 /// The blocks `R A R^T`, `R B R^T`, `R C R^T` of an articulated inertia
 /// for a joint's `R = R0 Rj(q)`: when the joint turns about a coordinate
 /// axis and `R0` is the identity or a rotation about a coordinate axis, in
@@ -445,6 +616,10 @@ fn rotate_articulated<T: Real>(
 ) -> Articulated<T> {
     match (*axis, j.rot0) {
         (Axis::RevUnit(k), Rot0::Identity) => axis_rotate(k, sc[1], sc[0], i),
+        (Axis::RevUnit(k), Rot0::Quarter(k0, sigma)) => {
+            let x = axis_rotate(k, sc[1], sc[0], i);
+            quarter_rotate(k0, sigma, &x)
+        }
         (Axis::RevUnit(k), Rot0::Axis(k0, c0, s0)) => {
             let x = axis_rotate(k, sc[1], sc[0], i);
             axis_rotate(k0, T::splat(c0), T::splat(s0), &x)
@@ -538,6 +713,13 @@ fn joint_pose<T: Real>(axis: &Axis, j: &JointKin, q: T, rot: &mut M3<T>, trans: 
     let r0: M3<T> = build(|e| T::splat(j.rot[e]));
     let p0: V3<T> = build(|e| T::splat(j.trans[e]));
     match *axis {
+        Axis::RevUnit(_) if Frame::<T>::factored(axis, &j.rot0) => {
+            *sc = {
+                let (s, c) = q.sin_cos();
+                [s, c]
+            };
+            *trans = p0;
+        }
         Axis::RevUnit(axis) => {
             let (s, c) = q.sin_cos();
             *sc = [s, c];
@@ -699,19 +881,19 @@ fn cross_s<T: Real>(axis: &Axis, v: &V6<T>, x: T) -> V6<T> {
 
 /// A motion vector in parent coordinates to child coordinates.
 #[inline(always)]
-fn motion_to_child<T: Real>(r: &M3<T>, p: &V3<T>, at_origin: bool, m: &V6<T>) -> V6<T> {
+fn motion_to_child<T: Real>(r: &Frame<'_, T>, p: &V3<T>, at_origin: bool, m: &V6<T>) -> V6<T> {
     let w = [m[0], m[1], m[2]];
-    let wc = mul_t(r, &w);
+    let wc = r.apply_t(&w);
     let v = [m[3], m[4], m[5]];
-    let l = mul_t(r, &if at_origin { v } else { sub3(&v, &cross(p, &w)) });
+    let l = r.apply_t(&if at_origin { v } else { sub3(&v, &cross(p, &w)) });
     [wc[0], wc[1], wc[2], l[0], l[1], l[2]]
 }
 
 /// A force vector in child coordinates to parent coordinates.
 #[inline(always)]
-fn force_to_parent<T: Real>(r: &M3<T>, p: &V3<T>, at_origin: bool, f: &V6<T>) -> V6<T> {
-    let fl = mul(r, &[f[3], f[4], f[5]]);
-    let rn = mul(r, &[f[0], f[1], f[2]]);
+fn force_to_parent<T: Real>(r: &Frame<'_, T>, p: &V3<T>, at_origin: bool, f: &V6<T>) -> V6<T> {
+    let fl = r.apply(&[f[3], f[4], f[5]]);
+    let rn = r.apply(&[f[0], f[1], f[2]]);
     let n = if at_origin { rn } else { add3(&rn, &cross(p, &fl)) };
     [n[0], n[1], n[2], fl[0], fl[1], fl[2]]
 }
@@ -845,7 +1027,7 @@ fn forward_pass<T: Real>(args: &mut Aba<'_, T>) {
             let vj = s_times(&ax, qd[i]);
             let v = match j.parent {
                 Some(pi) => {
-                    let vp = motion_to_child(r, p, j.at_origin, &vel[pi]);
+                    let vp = motion_to_child(&Frame::new(ax, j, r, &sc[i]), p, j.at_origin, &vel[pi]);
                     build(|e| vp[e] + vj[e])
                 }
                 None => vj,
@@ -911,7 +1093,7 @@ impl<T: Real, const K: usize> pulp::WithSimd for BackwardJoint<'_, '_, T, K> {
             let (r, p) = (&ws.rot[i], &ws.trans[i]);
             let rotated = rotate_articulated(&ax, j, r, &ws.sc[i], ia);
             add_articulated_to_parent(p, j.at_origin, &rotated, &mut head[pi]);
-            let fp = force_to_parent(r, p, j.at_origin, &pa);
+            let fp = force_to_parent(&Frame::new(ax, j, r, &ws.sc[i]), p, j.at_origin, &pa);
             for e in 0..6 {
                 bias[pi][e] = bias[pi][e] + fp[e];
             }
@@ -938,6 +1120,7 @@ fn acceleration_pass<T: Real>(args: &mut Aba<'_, T>) {
     let qdd = &mut args.qdd[..n];
     let ws = &mut *args.ws;
     let (rot, trans, bias_acc) = (&ws.rot[..n], &ws.trans[..n], &ws.c[..n]);
+    let sc = &ws.sc[..n];
     let (big_u, big_d, small_u) = (&ws.uu[..n], &ws.d[..n], &ws.u[..n]);
     let acc = &mut ws.a[..n];
     let g = args.kin.gravity;
@@ -956,7 +1139,8 @@ fn acceleration_pass<T: Real>(args: &mut Aba<'_, T>) {
                 Some(pi) => acc[pi],
                 None => a0,
             };
-            let x = motion_to_child(&rot[i], &trans[i], j.at_origin, &ap);
+            let frame = Frame::new(ax, j, &rot[i], &sc[i]);
+            let x = motion_to_child(&frame, &trans[i], j.at_origin, &ap);
             let c = &bias_acc[i];
             let mut a: V6<T> = build(|e| x[e] + c[e]);
             let uu = &big_u[i];
@@ -966,5 +1150,116 @@ fn acceleration_pass<T: Real>(args: &mut Aba<'_, T>) {
             add_s(&ax, &mut a, qi);
             acc[i] = a;
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::multibody::library;
+    use crate::multibody::spatial::Pose;
+    use nalgebra::{Matrix3, Vector3};
+
+    /// Entries in `[-1, 1)`, different for each `seed`.
+    fn entries<const N: usize>(seed: u64) -> [f64; N] {
+        std::array::from_fn(|e| {
+            let x = (seed * 131 + e as u64 * 7919).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 11;
+            2.0 * (x as f64 / (1u64 << 53) as f64) - 1.0
+        })
+    }
+
+    fn quarter_matrix(k: usize, sigma: f64) -> [f64; 9] {
+        let m = Pose::axis_rotation(&Vector3::ith(k, 1.0), sigma, 0.0);
+        std::array::from_fn(|e| m[(e / 3, e % 3)])
+    }
+
+    /// The quarter turns' signed permutations equal the full products
+    /// with the exact matrix `Q` ([`Pose::axis_rotation`] at sine `sigma`,
+    /// cosine 0) exactly: each product entry is one term plus exact zeros.
+    #[test]
+    fn quarter_turns_equal_the_full_products() {
+        for k in 0..3 {
+            for sigma in [1.0, -1.0] {
+                let q = quarter_matrix(k, sigma);
+                for seed in 0..20 {
+                    let x: V3<f64> = entries(seed);
+                    assert_eq!(quarter(k, sigma, &x, false), mul(&q, &x), "k {k} sigma {sigma}");
+                    assert_eq!(quarter(k, sigma, &x, true), mul_t(&q, &x), "k {k} sigma {sigma}");
+                    let i = Articulated {
+                        a: entries::<6>(seed + 100),
+                        b: entries::<9>(seed + 200),
+                        c: entries::<6>(seed + 300),
+                    };
+                    let got = quarter_rotate(k, sigma, &i);
+                    assert_eq!(got.a, sym_rotate(&q, &i.a), "k {k} sigma {sigma}");
+                    assert_eq!(got.b, full_rotate(&q, &i.b), "k {k} sigma {sigma}");
+                    assert_eq!(got.c, sym_rotate(&q, &i.c), "k {k} sigma {sigma}");
+                }
+            }
+        }
+    }
+
+    /// A factored joint frame applies `R0 Rk(q)` and its transpose (to
+    /// rounding against nalgebra's product), for `R0` the identity and the
+    /// quarter turns about each axis.
+    #[test]
+    fn factored_frames_apply_r0_rk() {
+        let x: V3<f64> = [0.3, -1.2, 0.7];
+        for k in 0..3 {
+            for (rot0, r0) in [
+                (Rot0::Identity, Matrix3::identity()),
+                (
+                    Rot0::Quarter(0, 1.0),
+                    Pose::axis_rotation(&Vector3::x(), 1.0, 0.0),
+                ),
+                (
+                    Rot0::Quarter(1, -1.0),
+                    Pose::axis_rotation(&Vector3::y(), -1.0, 0.0),
+                ),
+                (
+                    Rot0::Quarter(2, 1.0),
+                    Pose::axis_rotation(&Vector3::z(), 1.0, 0.0),
+                ),
+            ] {
+                let axis = Axis::RevUnit(k);
+                assert!(Frame::<f64>::factored(&axis, &rot0));
+                let q: f64 = 0.83;
+                let sc = [q.sin(), q.cos()];
+                let unused = [f64::NAN; 9];
+                let f = Frame {
+                    axis,
+                    rot0,
+                    r: &unused,
+                    sc: &sc,
+                };
+                let r = r0 * Pose::axis_angle(&Vector3::ith(k, 1.0), q);
+                let v = Vector3::from(x);
+                let (want, want_t) = (r * v, r.transpose() * v);
+                let (got, got_t) = (f.apply(&x), f.apply_t(&x));
+                for e in 0..3 {
+                    assert!((got[e] - want[e]).abs() < 1e-15, "k {k} {rot0:?}");
+                    assert!((got_t[e] - want_t[e]).abs() < 1e-15, "k {k} {rot0:?}");
+                }
+            }
+        }
+    }
+
+    /// The Panda's joint placements are read as exact quarter turns (its
+    /// URDF's `rpy = +-pi/2`), so its kernel takes the factored forms.
+    #[test]
+    fn panda_placements_are_quarter_turns() {
+        let kin = Kinematics::of(&library::panda().unwrap());
+        let rot0: Vec<Rot0> = kin.joints.iter().map(|j| j.rot0).collect();
+        assert_eq!(rot0[0], Rot0::Identity);
+        for (i, r) in rot0.iter().enumerate().skip(1) {
+            assert!(
+                matches!(r, Rot0::Quarter(0, s) if s.abs() == 1.0),
+                "joint {i}: {r:?}"
+            );
+        }
+        assert!(kin
+            .joints
+            .iter()
+            .all(|j| Frame::<f64>::factored(&j.axis, &j.rot0)));
     }
 }
