@@ -134,6 +134,22 @@ impl Lanes {
         }
         Self(out)
     }
+    /// `f64::clamp(x, -m, m)` in every lane (`m >= 0`; NaN stays NaN),
+    /// as selects: `clamp`'s own check of its bounds kept each lane
+    /// scalar.
+    #[inline(always)]
+    pub fn clamp_sym(self, m: Self) -> Self {
+        Self::from_fn(|l| {
+            let (x, m) = (self.0[l], m.0[l]);
+            if x < -m {
+                -m
+            } else if x > m {
+                m
+            } else {
+                x
+            }
+        })
+    }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
         let mut out = self.0;
@@ -301,6 +317,38 @@ mod tests {
     use super::*;
 
     /// The switching functions of eq 28 and Table 1, at their edges.
+    /// `Lanes::clamp_sym` is `f64::clamp(x, -m, m)` bit for bit, NaN,
+    /// infinities and signed zeros included.
+    #[test]
+    fn clamp_sym_is_clamp() {
+        let xs = [
+            0.0,
+            -0.0,
+            1.5,
+            -1.5,
+            3.0,
+            -7.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            2.0,
+        ];
+        for m in [0.0, 2.0, f64::INFINITY] {
+            for w in xs.chunks(LANES) {
+                let x = Lanes::from_fn(|l| w[l % w.len()]);
+                let got = x.clamp_sym(Lanes::splat(m));
+                for l in 0..LANES {
+                    assert_eq!(
+                        got.0[l].to_bits(),
+                        x.0[l].clamp(-m, m).to_bits(),
+                        "x {} m {m}",
+                        x.0[l]
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn sgn_and_sat() {
         let x = [-3.0, -1e-300, -0.0, 0.0, 1e-300, 0.5, 2.0, f64::NAN];

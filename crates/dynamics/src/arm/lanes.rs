@@ -161,25 +161,39 @@ impl Lp {
         dx: &mut [Lanes],
     ) {
         let n = self.n;
+        // Every slice cut to n up front, held in locals: indexed through
+        // `self`, each access reloaded the vectors' pointers and lengths and
+        // checked bounds (a store to one buffer may alias another's header,
+        // as far as LLVM can tell), a third of the function.
         let (q, rest) = x.split_at(n);
         let (qd, rest) = rest.split_at(n);
         let (u_f, rest) = rest.split_at(n);
-        let xc = &rest[2 * n..];
+        let xc = &rest[2 * n..3 * n];
         let (dq, drest) = dx.split_at_mut(n);
         let (dqd, drest) = drest.split_at_mut(n);
         let (du_f, drest) = drest.split_at_mut(n);
         let (diae, drest) = drest.split_at_mut(n);
         let (disv, dxc) = drest.split_at_mut(n);
+        let dxc = &mut dxc[..n];
+        let (u, u_app, qdd, tau) = (
+            &mut self.u[..n],
+            &mut self.u_app[..n],
+            &mut self.qdd[..n],
+            &mut self.tau[..n],
+        );
+        let [inertia, damping, tpv] = &self.motors;
+        let (inertia, damping, tpv, u_max) = (&inertia[..n], &damping[..n], &tpv[..n], &self.u_max[..n]);
+        let (viscous, coulomb) = (&plant.viscous[..n], &plant.coulomb[..n]);
+        let [rq, rqd, rqdd] = r;
+        let (rq, rqd, rqdd, tau_d) = (&rq[..n], &rqd[..n], &rqdd[..n], &tau_d[..n]);
         dq.copy_from_slice(qd);
         for i in 0..n {
-            let (v, m) = (u_f[i], self.u_max[i]);
-            self.u_app[i] = Lanes::from_fn(|l| v.0[l].clamp(-m.0[l], m.0[l]));
+            u_app[i] = u_f[i].clamp_sym(u_max[i]);
         }
         // acceleration: friction, the torque, ABA with the rotors.
-        let [inertia, damping, tpv] = &self.motors;
         for i in 0..n {
-            let fric = plant.viscous[i] * qd[i] + plant.coulomb[i] * qd[i].sgn();
-            self.tau[i] = tpv[i] * self.u_app[i] - fric - damping[i] * qd[i] - tau_d[i];
+            let fric = viscous[i] * qd[i] + coulomb[i] * qd[i].sgn();
+            tau[i] = tpv[i] * u_app[i] - fric - damping[i] * qd[i] - tau_d[i];
         }
         aba(
             simd,
@@ -188,28 +202,29 @@ impl Lp {
             &mut self.ws,
             q,
             qd,
-            &self.tau,
+            tau,
             Some(inertia),
-            &mut self.qdd,
+            qdd,
         );
         // The law (eqs 25-28).
         let g = &self.gains;
-        let [rq, rqd, rqdd] = r;
+        let (kp, kd1, kd2, k, ki) = (&g.kp[..n], &g.kd1[..n], &g.kd2[..n], &g.k[..n], &g.ki[..n]);
+        let (a1, a2, gamma) = (&g.a1[..n], &g.a2[..n], &g.gamma[..n]);
         for i in 0..n {
             let e = rq[i] - q[i];
             let de = rqd[i] - qd[i];
-            let dde = rqdd[i] - self.qdd[i];
-            let s = g.a1[i] * e + g.a2[i] * de + dde;
-            self.u[i] = g.kp[i] * e + g.kd1[i] * de + g.kd2[i] * dde + g.ki[i] * xc[i] + g.k[i] * s.sgn();
+            let dde = rqdd[i] - qdd[i];
+            let s = a1[i] * e + a2[i] * de + dde;
+            u[i] = kp[i] * e + kd1[i] * de + kd2[i] * dde + ki[i] * xc[i] + k[i] * s.sgn();
             dxc[i] = s;
         }
         for i in 0..n {
-            du_f[i] = g.gamma[i] * (self.u[i] - u_f[i]); // eq 13
+            du_f[i] = gamma[i] * (u[i] - u_f[i]); // eq 13
         }
-        dqd.copy_from_slice(&self.qdd);
+        dqd.copy_from_slice(qdd);
         for i in 0..n {
-            diae[i] = (r[0][i] - q[i]).abs();
-            disv[i] = self.u_app[i] * self.u_app[i];
+            diae[i] = (rq[i] - q[i]).abs();
+            disv[i] = u_app[i] * u_app[i];
         }
     }
 }
