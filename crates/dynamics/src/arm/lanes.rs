@@ -252,6 +252,8 @@ impl LaneMetrics {
     }
 
     /// Boundary `e = r - q`, `u_app`: the operations of `Boundary::observe`.
+    // Always inlined, into the dispatched stage (see `Group::step`).
+    #[inline(always)]
     fn observe(&mut self, in_window: bool, r: &[Lanes], q: &[Lanes], u_app: &[Lanes]) {
         if in_window {
             for ((m, &r), &q) in self.max_error.iter_mut().zip(r).zip(q) {
@@ -273,6 +275,7 @@ impl LaneMetrics {
     /// Marks the samples whose state `x` ran away at step `step` (the
     /// test of `runaway`, in lanes, `limits` its [`runaway_bound`]s);
     /// returns whether one still runs.
+    #[inline(always)]
     fn check_runaway(&mut self, x: &[Lanes], limits: &[f64], step: usize) -> bool {
         let mut bad = [false; LANES];
         for (v, &limit) in x.iter().zip(limits) {
@@ -426,6 +429,10 @@ struct Group<'a> {
     limits: Vec<f64>,
     metrics: LaneMetrics,
     phase: usize,
+    /// The current step, and whether its boundary is in the `max |e|`
+    /// window.
+    step: usize,
+    in_window: bool,
     /// Whether a lane still runs.
     live: bool,
 }
@@ -516,6 +523,8 @@ impl<'a> Group<'a> {
             limits: (0..len).map(|i| runaway_bound(i, n)).collect(),
             metrics: LaneMetrics::new(n, group.len()),
             phase: 0,
+            step: 0,
+            in_window: false,
             live: true,
         }
     }
@@ -529,11 +538,12 @@ impl<'a> Group<'a> {
         while self.phase + 1 < s0.phases.len() && s0.phases[self.phase + 1].0 <= step {
             self.phase += 1;
         }
+        self.step = step;
+        self.in_window = step >= s0.settle_step || last;
+        // (The boundary's metrics are taken in stage 0, the update and the
+        // runaway test in the last stage: so they run on the dispatched
+        // instruction set too, not the baseline's SSE2.)
         self.stage(0, nodes);
-        let n = self.lp.n;
-        let in_window = step >= s0.settle_step || last;
-        self.metrics
-            .observe(in_window, &nodes.r[0][0], &self.x[..n], &self.lp.u_app);
         if last {
             self.live = false;
             return;
@@ -541,11 +551,6 @@ impl<'a> Group<'a> {
         for s in 1..STAGES.len() {
             self.stage(s, nodes);
         }
-        let sixth = Lanes::splat(self.dt / 6.0);
-        for (x, &d) in self.x.iter_mut().zip(&self.sum) {
-            *x = *x + sixth * d;
-        }
-        self.live = self.metrics.check_runaway(&self.x, &self.limits, step);
     }
 
     /// RK4 stage `s` of the step on the group's instruction set: one
@@ -584,11 +589,21 @@ impl<'a> Group<'a> {
             .eval(simd, plant, input, nodes.r(node), &nodes.tau_d[node], &mut self.k);
         if s == 0 {
             self.sum.copy_from_slice(&self.k);
+            let n = self.lp.n;
+            self.metrics
+                .observe(self.in_window, &nodes.r[0][0], &self.x[..n], &self.lp.u_app);
         } else {
             let w = Lanes::splat(w);
             for (o, &k) in self.sum.iter_mut().zip(&self.k) {
                 *o = *o + w * k;
             }
+        }
+        if s + 1 == STAGES.len() {
+            let sixth = Lanes::splat(self.dt / 6.0);
+            for (x, &d) in self.x.iter_mut().zip(&self.sum) {
+                *x = *x + sixth * d;
+            }
+            self.live = self.metrics.check_runaway(&self.x, &self.limits, self.step);
         }
     }
 
