@@ -15,7 +15,7 @@
 //! the SCARA's `closed_loop::lockstep` does.
 
 use super::laws::{ArmLaw, Motors};
-use super::run::{runaway_bound, simulate_arm, ArmOutput, Nodes, Setup};
+use super::run::{beyond, runaway_bound, simulate_arm, ArmOutput, Nodes, Setup};
 use super::scenario::ArmScenario;
 use crate::closed_loop::{SimOptions, Status};
 use crate::controllers::ControllerSpec;
@@ -52,28 +52,21 @@ pub(super) fn simulate_lanes(
             outs[i] = Some(Err(e.clone()));
         }
     }
-    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let (mut groups, mut members) = (Vec::new(), Vec::new());
     for chunk in ok.chunks(LANES) {
         let group: Vec<(&ArmScenario, &Setup)> = chunk
             .iter()
             .map(|&i| (&scs[i], setups[i].as_ref().expect("set up")))
             .collect();
         if compatible(&group) {
-            groups.push(chunk.to_vec());
+            groups.push(chunk);
+            members.push(group);
         } else {
             for &i in chunk {
                 outs[i] = Some(alone(&scs[i]));
             }
         }
     }
-    let members: Vec<Vec<(&ArmScenario, &Setup)>> = groups
-        .iter()
-        .map(|g| {
-            g.iter()
-                .map(|&i| (&scs[i], setups[i].as_ref().expect("set up")))
-                .collect()
-        })
-        .collect();
     let results = run_lockstep(&members, opts);
     for (g, rs) in groups.iter().zip(results) {
         for (&i, r) in g.iter().zip(rs) {
@@ -280,8 +273,7 @@ impl LaneMetrics {
         let mut bad = [false; LANES];
         for (v, &limit) in x.iter().zip(limits) {
             for l in 0..LANES {
-                let m = v.0[l].abs();
-                bad[l] |= m.is_nan() | (m > limit);
+                bad[l] |= beyond(v.0[l], limit);
             }
         }
         let mut live = false;
@@ -354,9 +346,10 @@ impl<'a> LaneNodes<'a> {
             *a = step >= s;
         }
         let t = step as f64 * dt;
+        let last = step == self.n_steps;
         let active = &self.active;
         for (sc, nodes) in self.scs.iter().zip(&mut self.per_lane) {
-            if step == self.n_steps {
+            if last {
                 nodes.fill(sc, 0, t, active);
                 continue;
             }
@@ -368,7 +361,7 @@ impl<'a> LaneNodes<'a> {
             nodes.fill(sc, 1, t + 0.5 * dt, active);
             nodes.fill(sc, 2, (step + 1) as f64 * dt, active);
         }
-        self.pack(if step == self.n_steps { 1 } else { 3 });
+        self.pack(if last { 1 } else { 3 });
     }
 
     /// Nodes `0..count` in lanes.

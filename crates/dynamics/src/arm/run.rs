@@ -271,10 +271,14 @@ impl Boundary {
 }
 
 pub(super) fn runaway(x: &[f64], n: usize) -> bool {
-    x.iter().enumerate().any(|(i, &v)| {
-        let m = v.abs();
-        m.is_nan() || m > runaway_bound(i, n)
-    })
+    x.iter().enumerate().any(|(i, &v)| beyond(v, runaway_bound(i, n)))
+}
+
+/// Whether `|v|` is past `limit` or NaN: the test of [`runaway`].
+#[inline(always)]
+pub(super) fn beyond(v: f64, limit: f64) -> bool {
+    let m = v.abs();
+    m.is_nan() || m > limit
 }
 
 /// The bound on `|x[i]|` of a state of `n` joints past which the run has

@@ -365,6 +365,10 @@ fn full_rotate<T: Real>(r: &M3<T>, b: &M3<T>) -> M3<T> {
     out
 }
 
+/// The entries `(i, j)` that a symmetric matrix's storage holds, in its
+/// order (the inverse of [`sidx`]).
+const UPPER: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+
 /// The index of entry `(i, j)` in a symmetric matrix's storage.
 #[inline(always)]
 const fn sidx(i: usize, j: usize) -> usize {
@@ -477,7 +481,6 @@ fn quarter_rotate_about<T: Real, const K: usize>(sigma: f64, i: &Articulated<T>)
         (false, true) => g(r) * v,
     };
     let sym = |m: &S3<T>| -> S3<T> {
-        const UPPER: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
         build(|e| {
             let (r, c) = UPPER[e];
             entry(r, c, m[sidx(src(r), src(c))])
@@ -714,10 +717,8 @@ fn joint_pose<T: Real>(axis: &Axis, j: &JointKin, q: T, rot: &mut M3<T>, trans: 
     let p0: V3<T> = build(|e| T::splat(j.trans[e]));
     match *axis {
         Axis::RevUnit(_) if Frame::<T>::factored(axis, &j.rot0) => {
-            *sc = {
-                let (s, c) = q.sin_cos();
-                [s, c]
-            };
+            let (s, c) = q.sin_cos();
+            *sc = [s, c];
             *trans = p0;
         }
         Axis::RevUnit(axis) => {
@@ -1105,7 +1106,6 @@ impl<T: Real, const K: usize> pulp::WithSimd for BackwardJoint<'_, '_, T, K> {
 /// triangle `[00, 01, 02, 11, 12, 22]` (the blocks of [`Articulated`]).
 #[inline(always)]
 fn sym_rank1_sub<T: Real>(s: &mut S3<T>, u: &[T], ud: &[T]) {
-    const UPPER: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
     for (k, (i, j)) in UPPER.into_iter().enumerate() {
         s[k] = s[k] - u[i] * ud[j];
     }
