@@ -33,6 +33,20 @@ pub fn sat(x: f64) -> f64 {
     x.clamp(-1.0, 1.0)
 }
 
+/// `f64::clamp(x, -m, m)` for `m >= 0` (NaN stays NaN), as selects: the
+/// amplifiers' voltage limit in the lane kernels, where `clamp`'s own
+/// check of its bounds kept each lane scalar.
+#[inline(always)]
+pub fn clamp_sym(x: f64, m: f64) -> f64 {
+    if x < -m {
+        -m
+    } else if x > m {
+        m
+    } else {
+        x
+    }
+}
+
 /// Arithmetic the step kernels need.
 pub trait Real:
     Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self>
@@ -134,21 +148,10 @@ impl Lanes {
         }
         Self(out)
     }
-    /// `f64::clamp(x, -m, m)` in every lane (`m >= 0`; NaN stays NaN),
-    /// as selects: `clamp`'s own check of its bounds kept each lane
-    /// scalar.
+    /// [`clamp_sym`] in every lane.
     #[inline(always)]
     pub fn clamp_sym(self, m: Self) -> Self {
-        Self::from_fn(|l| {
-            let (x, m) = (self.0[l], m.0[l]);
-            if x < -m {
-                -m
-            } else if x > m {
-                m
-            } else {
-                x
-            }
-        })
+        self.zip(m, clamp_sym)
     }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
@@ -317,7 +320,7 @@ mod tests {
     use super::*;
 
     /// The switching functions of eq 28 and Table 1, at their edges.
-    /// `Lanes::clamp_sym` is `f64::clamp(x, -m, m)` bit for bit, NaN,
+    /// `clamp_sym` (and `Lanes::clamp_sym`) is `f64::clamp(x, -m, m)` bit for bit, NaN,
     /// infinities and signed zeros included.
     #[test]
     fn clamp_sym_is_clamp() {
@@ -338,12 +341,9 @@ mod tests {
                 let x = Lanes::from_fn(|l| w[l % w.len()]);
                 let got = x.clamp_sym(Lanes::splat(m));
                 for l in 0..LANES {
-                    assert_eq!(
-                        got.0[l].to_bits(),
-                        x.0[l].clamp(-m, m).to_bits(),
-                        "x {} m {m}",
-                        x.0[l]
-                    );
+                    let want = x.0[l].clamp(-m, m).to_bits();
+                    assert_eq!(got.0[l].to_bits(), want, "x {} m {m}", x.0[l]);
+                    assert_eq!(clamp_sym(x.0[l], m).to_bits(), want, "x {} m {m}", x.0[l]);
                 }
             }
         }

@@ -616,7 +616,7 @@ impl<T: Lane> Amplifier<T> for Limited<T> {
     #[inline(always)]
     fn applied(&self, u: [T; 3]) -> [T; 3] {
         zip3(u, self.0, |u, m| {
-            T::from_lanes(|i| u.lane(i).clamp(-m.lane(i), m.lane(i)))
+            T::from_lanes(|i| crate::real::clamp_sym(u.lane(i), m.lane(i)))
         })
     }
 }
