@@ -76,6 +76,10 @@ pub trait Real:
     /// `(s, c)` where `|self| <= limit`, the platform's `sin_cos(self)`
     /// elsewhere (and for NaN), lane by lane.
     fn std_sin_cos_beyond(self, limit: f64, s: Self, c: Self) -> (Self, Self);
+    /// `self * a + b` rounded once (IEEE 754 fusedMultiplyAdd, lane by
+    /// lane): the same bits on every instruction set (one instruction with
+    /// FMA, libm's correctly rounded `fma` without).
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 /// One lane of [`Real::std_sin_cos_beyond`].
@@ -122,6 +126,10 @@ impl Real for f64 {
     #[inline(always)]
     fn std_sin_cos_beyond(self, limit: f64, s: Self, c: Self) -> (Self, Self) {
         std_beyond(self, limit, s, c)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
     }
 }
 
@@ -252,6 +260,65 @@ impl Real for Lanes {
         }
         (Self(so), Self(co))
     }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        Self::from_fn(|i| f64::mul_add(self.0[i], a.0[i], b.0[i]))
+    }
+}
+
+/// `out[i] = a[i] + c b[i]` element by element (an RK4 sum), in `simd`'s
+/// vectors ([`lanewise`]).
+#[inline(always)]
+pub(crate) fn add_scaled<S: pulp::Simd>(simd: S, out: &mut [Lanes], a: &[Lanes], c: f64, b: &[Lanes]) {
+    let f = plus_scaled(simd, c);
+    for ((o, a), b) in out.iter_mut().zip(a).zip(b) {
+        lanewise(simd, o, a, b, &f);
+    }
+}
+
+/// `acc[i] = acc[i] + c b[i]` element by element, as [`add_scaled`].
+#[inline(always)]
+pub(crate) fn add_scaled_to<S: pulp::Simd>(simd: S, acc: &mut [Lanes], c: f64, b: &[Lanes]) {
+    let f = plus_scaled(simd, c);
+    for (o, b) in acc.iter_mut().zip(b) {
+        let a = *o;
+        lanewise(simd, o, &a, b, &f);
+    }
+}
+
+/// `(a, b) -> a + c b` on `simd`'s vectors (the operations of `a + c * b`
+/// on [`Lanes`]).
+#[inline(always)]
+fn plus_scaled<S: pulp::Simd>(simd: S, c: f64) -> impl Fn(S::f64s, S::f64s) -> S::f64s {
+    let cv = simd.splat_f64s(c);
+    move |a, b| simd.add_f64s(a, simd.mul_f64s(cv, b))
+}
+
+/// `o = f(a, b)` on `simd`'s vectors of the lanes (one AVX2 register on
+/// x86-64-v3, four scalars on the baseline; a partial vector if wider).
+/// The same IEEE operations as [`Lanes`]' operators, so the same bits;
+/// but in a loop over a slice of `Lanes`, LLVM's loop vectoriser
+/// vectorised the scalar form across the elements instead, with a 4x4
+/// transpose in and out of every four (`vperm2f128`, `vunpck*`): vector
+/// operations in the loop body keep it out.
+#[inline(always)]
+pub(crate) fn lanewise<S: pulp::Simd>(
+    simd: S,
+    o: &mut Lanes,
+    a: &Lanes,
+    b: &Lanes,
+    f: impl Fn(S::f64s, S::f64s) -> S::f64s,
+) {
+    let (oh, ot) = S::as_mut_simd_f64s(&mut o.0);
+    let (ah, at) = S::as_simd_f64s(&a.0);
+    let (bh, bt) = S::as_simd_f64s(&b.0);
+    for ((o, &a), &b) in oh.iter_mut().zip(ah).zip(bh) {
+        *o = f(a, b);
+    }
+    if !ot.is_empty() {
+        let r = f(simd.partial_load_f64s(at), simd.partial_load_f64s(bt));
+        simd.partial_store_f64s(ot, r);
+    }
 }
 
 /// A [`Real`] made of `WIDTH` independent samples (lanes).
@@ -377,6 +444,19 @@ mod tests {
             let (s0, c0) = Real::sin_cos(x);
             assert_eq!((s.0[i].to_bits(), c.0[i].to_bits()), (s0.to_bits(), c0.to_bits()));
             assert_eq!(a.flip_sign_by(b).0[i].to_bits(), x.flip_sign_by(y).to_bits());
+            assert_eq!(a.mul_add(b, a).0[i].to_bits(), Real::mul_add(x, y, x).to_bits());
         }
+    }
+
+    /// `mul_add` rounds once: `(1 + e)(1 - e) - 1 = -e^2` exactly with
+    /// `e = 2^-30`, where the product rounded first gives 0.
+    #[test]
+    fn mul_add_is_fused() {
+        let e = 2f64.powi(-30);
+        let (x, y) = (1.0 + e, 1.0 - e);
+        assert_eq!(x * y - 1.0, 0.0);
+        assert_eq!(Real::mul_add(x, y, -1.0), -e * e);
+        let l = Lanes::splat(x).mul_add(Lanes::splat(y), Lanes::splat(-1.0));
+        assert_eq!(l, Lanes::splat(-e * e));
     }
 }

@@ -327,23 +327,30 @@ mod tests {
         };
         let mut opts = SimOptions::new(1e-4);
         opts.check_stability = false;
-        let alone: Vec<Out> = (0..n_samples)
-            .map(|i| {
-                let o = simulate_arm(&ov.scenario(&base, i).unwrap(), &c, &opts).unwrap();
-                let m = [&o.iae, &o.isv, &o.max_error, &o.chattering];
-                (
-                    o.status,
-                    o.diverged_at.map(f64::to_bits),
-                    m.iter().map(|v| bits(v)).collect(),
-                )
-            })
-            .collect();
+        // The lone runs on a level too (the tree kernel is dispatched:
+        // its fused multiply-adds are libm's `fma` on the baseline).
+        let alone_on = |level: Level| -> Vec<Out> {
+            simd::force(level).unwrap();
+            (0..n_samples)
+                .map(|i| {
+                    let o = simulate_arm(&ov.scenario(&base, i).unwrap(), &c, &opts).unwrap();
+                    let m = [&o.iae, &o.isv, &o.max_error, &o.chattering];
+                    (
+                        o.status,
+                        o.diverged_at.map(f64::to_bits),
+                        m.iter().map(|v| bits(v)).collect(),
+                    )
+                })
+                .collect()
+        };
+        let alone = alone_on(before);
         assert_eq!(alone[1].0, Status::Diverged);
         assert_eq!(alone[0].0, Status::Ok);
         for level in [Level::Baseline, Level::V3] {
             if !level.available() {
                 continue;
             }
+            assert_eq!(alone_on(level), alone, "lone runs on {level}");
             let got = rows(level);
             for (i, (g, a)) in got.iter().zip(&alone).enumerate() {
                 assert_eq!(g.0, a.0, "sample {i} on {level}");

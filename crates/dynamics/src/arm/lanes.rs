@@ -23,7 +23,7 @@ use crate::error::{Error, Result};
 use crate::integrator::STAGES;
 use crate::measurement::Mode;
 use crate::multibody::tree::{aba, Kinematics, RigidInertia, TreeWork};
-use crate::real::{Lane, Lanes, Real, LANES};
+use crate::real::{add_scaled, add_scaled_to, Lane, Lanes, Real, LANES};
 use crate::simd::Arch;
 
 /// Steps between two polls of the interrupt callback.
@@ -210,13 +210,13 @@ impl Lp {
             let s = a1[i] * e + a2[i] * de + dde;
             u[i] = kp[i] * e + kd1[i] * de + kd2[i] * dde + ki[i] * xc[i] + k[i] * s.sgn();
             dxc[i] = s;
+            diae[i] = e.abs();
         }
         for i in 0..n {
             du_f[i] = gamma[i] * (u[i] - u_f[i]); // eq 13
         }
         dqd.copy_from_slice(qdd);
         for i in 0..n {
-            diae[i] = (rq[i] - q[i]).abs();
             disv[i] = u_app[i] * u_app[i];
         }
     }
@@ -572,10 +572,7 @@ impl<'a> Group<'a> {
             &self.x
         } else {
             // (The lone run's steps: 0.5 * dt, and 1.0 * dt = dt.)
-            let c = Lanes::splat(c * self.dt);
-            for ((o, &x), &k) in self.tmp.iter_mut().zip(&self.x).zip(&self.k) {
-                *o = x + c * k;
-            }
+            add_scaled(simd, &mut self.tmp, &self.x, c * self.dt, &self.k);
             &self.tmp
         };
         self.lp
@@ -586,16 +583,10 @@ impl<'a> Group<'a> {
             self.metrics
                 .observe(self.in_window, &nodes.r[0][0], &self.x[..n], &self.lp.u_app);
         } else {
-            let w = Lanes::splat(w);
-            for (o, &k) in self.sum.iter_mut().zip(&self.k) {
-                *o = *o + w * k;
-            }
+            add_scaled_to(simd, &mut self.sum, w, &self.k);
         }
         if s + 1 == STAGES.len() {
-            let sixth = Lanes::splat(self.dt / 6.0);
-            for (x, &d) in self.x.iter_mut().zip(&self.sum) {
-                *x = *x + sixth * d;
-            }
+            add_scaled_to(simd, &mut self.x, self.dt / 6.0, &self.sum);
             self.live = self.metrics.check_runaway(&self.x, &self.limits, self.step);
         }
     }

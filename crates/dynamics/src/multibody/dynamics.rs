@@ -160,17 +160,18 @@ impl Model {
                 .iter()
                 .map(|b| super::tree::RigidInertia::of(&b.inertia)),
         );
-        // A lone f64 run is not dispatched: the baseline.
-        super::tree::aba(
-            pulp::Scalar::new(),
-            &ws.kin,
-            &ws.bodies,
-            &mut ws.tree,
+        // On the best instruction set, as the lanes: the kernel's fused
+        // multiply-adds are one instruction there, a libm call on the
+        // baseline (the same bits either way).
+        crate::simd::Arch::active().dispatch(super::tree::Aba {
+            kin: &ws.kin,
+            bodies: &ws.bodies,
+            ws: &mut ws.tree,
             q,
             qd,
             tau,
             armature,
             qdd,
-        );
+        });
     }
 }

@@ -270,32 +270,62 @@ fn k<T: Real>(x: f64) -> T {
     T::splat(x)
 }
 
+/// `a b + c`, rounded once ([`Real::mul_add`]): the kernel's products
+/// and sums are fused where one feeds the other (docs/model.md, section
+/// 17, "Fused multiply-adds").
+#[inline(always)]
+fn fma<T: Real>(a: T, b: T, c: T) -> T {
+    a.mul_add(b, c)
+}
+
+/// `c - a b`, rounded once.
+#[inline(always)]
+fn fnma<T: Real>(a: T, b: T, c: T) -> T {
+    (-a).mul_add(b, c)
+}
+
+/// `a . b` of two 3-vectors, fused.
+#[inline(always)]
+fn dot3<T: Real>(a0: T, b0: T, a1: T, b1: T, a2: T, b2: T) -> T {
+    fma(a2, b2, fma(a1, b1, a0 * b0))
+}
+
 #[inline(always)]
 fn cross<T: Real>(a: &V3<T>, b: &V3<T>) -> V3<T> {
     [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
+        fnma(a[2], b[1], a[1] * b[2]),
+        fnma(a[0], b[2], a[2] * b[0]),
+        fnma(a[1], b[0], a[0] * b[1]),
     ]
 }
 
+/// `acc + a x b`, fused.
 #[inline(always)]
-fn add3<T: Real>(a: &V3<T>, b: &V3<T>) -> V3<T> {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+fn cross_add<T: Real>(a: &V3<T>, b: &V3<T>, acc: &V3<T>) -> V3<T> {
+    [
+        fnma(a[2], b[1], fma(a[1], b[2], acc[0])),
+        fnma(a[0], b[2], fma(a[2], b[0], acc[1])),
+        fnma(a[1], b[0], fma(a[0], b[1], acc[2])),
+    ]
 }
 
+/// `acc - a x b`, fused.
 #[inline(always)]
-fn sub3<T: Real>(a: &V3<T>, b: &V3<T>) -> V3<T> {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+fn cross_sub<T: Real>(a: &V3<T>, b: &V3<T>, acc: &V3<T>) -> V3<T> {
+    [
+        fma(a[2], b[1], fnma(a[1], b[2], acc[0])),
+        fma(a[0], b[2], fnma(a[2], b[0], acc[1])),
+        fma(a[1], b[0], fnma(a[0], b[1], acc[2])),
+    ]
 }
 
 /// `R x`.
 #[inline(always)]
 fn mul<T: Real>(r: &M3<T>, x: &V3<T>) -> V3<T> {
     [
-        r[0] * x[0] + r[1] * x[1] + r[2] * x[2],
-        r[3] * x[0] + r[4] * x[1] + r[5] * x[2],
-        r[6] * x[0] + r[7] * x[1] + r[8] * x[2],
+        dot3(r[0], x[0], r[1], x[1], r[2], x[2]),
+        dot3(r[3], x[0], r[4], x[1], r[5], x[2]),
+        dot3(r[6], x[0], r[7], x[1], r[8], x[2]),
     ]
 }
 
@@ -303,9 +333,9 @@ fn mul<T: Real>(r: &M3<T>, x: &V3<T>) -> V3<T> {
 #[inline(always)]
 fn mul_t<T: Real>(r: &M3<T>, x: &V3<T>) -> V3<T> {
     [
-        r[0] * x[0] + r[3] * x[1] + r[6] * x[2],
-        r[1] * x[0] + r[4] * x[1] + r[7] * x[2],
-        r[2] * x[0] + r[5] * x[1] + r[8] * x[2],
+        dot3(r[0], x[0], r[3], x[1], r[6], x[2]),
+        dot3(r[1], x[0], r[4], x[1], r[7], x[2]),
+        dot3(r[2], x[0], r[5], x[1], r[8], x[2]),
     ]
 }
 
@@ -313,9 +343,9 @@ fn mul_t<T: Real>(r: &M3<T>, x: &V3<T>) -> V3<T> {
 #[inline(always)]
 fn sym_mul<T: Real>(s: &S3<T>, x: &V3<T>) -> V3<T> {
     [
-        s[0] * x[0] + s[1] * x[1] + s[2] * x[2],
-        s[1] * x[0] + s[3] * x[1] + s[4] * x[2],
-        s[2] * x[0] + s[4] * x[1] + s[5] * x[2],
+        dot3(s[0], x[0], s[1], x[1], s[2], x[2]),
+        dot3(s[1], x[0], s[3], x[1], s[4], x[2]),
+        dot3(s[2], x[0], s[4], x[1], s[5], x[2]),
     ]
 }
 
@@ -335,7 +365,7 @@ fn sym_rotate<T: Real>(r: &M3<T>, s: &S3<T>) -> S3<T> {
     // t = R S, row by row; then (t R^T)_ij = t_i . r_j for i <= j.
     let row = |i: usize| sym_mul(s, &[r[3 * i], r[3 * i + 1], r[3 * i + 2]]);
     let (t0, t1, t2) = (row(0), row(1), row(2));
-    let dot = |t: &V3<T>, j: usize| t[0] * r[3 * j] + t[1] * r[3 * j + 1] + t[2] * r[3 * j + 2];
+    let dot = |t: &V3<T>, j: usize| dot3(t[0], r[3 * j], t[1], r[3 * j + 1], t[2], r[3 * j + 2]);
     [
         dot(&t0, 0),
         dot(&t0, 1),
@@ -353,13 +383,20 @@ fn full_rotate<T: Real>(r: &M3<T>, b: &M3<T>) -> M3<T> {
     let mut t = [k::<T>(0.0); 9];
     for i in 0..3 {
         for j in 0..3 {
-            t[3 * i + j] = r[3 * i] * b[j] + r[3 * i + 1] * b[3 + j] + r[3 * i + 2] * b[6 + j];
+            t[3 * i + j] = dot3(r[3 * i], b[j], r[3 * i + 1], b[3 + j], r[3 * i + 2], b[6 + j]);
         }
     }
     let mut out = [k::<T>(0.0); 9];
     for i in 0..3 {
         for j in 0..3 {
-            out[3 * i + j] = t[3 * i] * r[3 * j] + t[3 * i + 1] * r[3 * j + 1] + t[3 * i + 2] * r[3 * j + 2];
+            out[3 * i + j] = dot3(
+                t[3 * i],
+                r[3 * j],
+                t[3 * i + 1],
+                r[3 * j + 1],
+                t[3 * i + 2],
+                r[3 * j + 2],
+            );
         }
     }
     out
@@ -391,16 +428,16 @@ fn axis_rotate_sym<T: Real, const K: usize>(c: T, s: T, m: &S3<T>) -> S3<T> {
     let (a, b) = ((K + 1) % 3, (K + 2) % 3);
     let g = |i: usize, j: usize| m[sidx(i, j)];
     let mut out = *m;
-    out[sidx(K, a)] = c * g(K, a) - s * g(K, b);
-    out[sidx(K, b)] = s * g(K, a) + c * g(K, b);
+    out[sidx(K, a)] = fnma(s, g(K, b), c * g(K, a));
+    out[sidx(K, b)] = fma(c, g(K, b), s * g(K, a));
     // Rows a, b of Q S, then columns a, b of (Q S) Q^T.
-    let taa = c * g(a, a) - s * g(a, b);
-    let tab = c * g(a, b) - s * g(b, b);
-    let tba = s * g(a, a) + c * g(a, b);
-    let tbb = s * g(a, b) + c * g(b, b);
-    out[sidx(a, a)] = c * taa - s * tab;
-    out[sidx(a, b)] = s * taa + c * tab;
-    out[sidx(b, b)] = s * tba + c * tbb;
+    let taa = fnma(s, g(a, b), c * g(a, a));
+    let tab = fnma(s, g(b, b), c * g(a, b));
+    let tba = fma(c, g(a, b), s * g(a, a));
+    let tbb = fma(c, g(b, b), s * g(a, b));
+    out[sidx(a, a)] = fnma(s, tab, c * taa);
+    out[sidx(a, b)] = fma(c, tab, s * taa);
+    out[sidx(b, b)] = fma(c, tbb, s * tba);
     out
 }
 
@@ -410,13 +447,13 @@ fn axis_rotate_full<T: Real, const K: usize>(c: T, s: T, m: &M3<T>) -> M3<T> {
     let (a, b) = ((K + 1) % 3, (K + 2) % 3);
     let mut m1 = *m;
     for j in 0..3 {
-        m1[3 * a + j] = c * m[3 * a + j] - s * m[3 * b + j];
-        m1[3 * b + j] = s * m[3 * a + j] + c * m[3 * b + j];
+        m1[3 * a + j] = fnma(s, m[3 * b + j], c * m[3 * a + j]);
+        m1[3 * b + j] = fma(c, m[3 * b + j], s * m[3 * a + j]);
     }
     let mut out = m1;
     for i in 0..3 {
-        out[3 * i + a] = c * m1[3 * i + a] - s * m1[3 * i + b];
-        out[3 * i + b] = s * m1[3 * i + a] + c * m1[3 * i + b];
+        out[3 * i + a] = fnma(s, m1[3 * i + b], c * m1[3 * i + a]);
+        out[3 * i + b] = fma(c, m1[3 * i + b], s * m1[3 * i + a]);
     }
     out
 }
@@ -571,11 +608,11 @@ fn turn_about<T: Real, const K: usize>(sc: &[T; 2], x: &V3<T>, transpose: bool) 
     let [s, c] = *sc;
     let mut o = *x;
     if transpose {
-        o[a] = x[a] * c + x[b] * s;
-        o[b] = x[b] * c - x[a] * s;
+        o[a] = fma(x[b], s, x[a] * c);
+        o[b] = fnma(x[a], s, x[b] * c);
     } else {
-        o[a] = x[a] * c - x[b] * s;
-        o[b] = x[a] * s + x[b] * c;
+        o[a] = fnma(x[b], s, x[a] * c);
+        o[b] = fma(x[b], c, x[a] * s);
     }
     o
 }
@@ -658,27 +695,36 @@ fn add_articulated_to_parent<T: Real>(
         return;
     }
     // Row i of X P is (row i of X) x p; column j of P X is p x (column j).
-    let brow = |i: usize| cross(&[b[3 * i], b[3 * i + 1], b[3 * i + 2]], p);
-    let bp = [brow(0), brow(1), brow(2)];
-    let pcol = |j: usize| cross(p, &sym_col(c, j));
-    let pc = [pcol(0), pcol(1), pcol(2)]; // columns of P C'
-                                          // (P C') P: row i is (row i of P C') x p; symmetric, upper triangle.
-    let pc_row = |i: usize| [pc[0][i], pc[1][i], pc[2][i]];
-    let pcp = [cross(&pc_row(0), p), cross(&pc_row(1), p), cross(&pc_row(2), p)];
+    // `acc - (x x p)_j` as two fused steps.
+    #[inline(always)]
+    fn sub_cross_p<T: Real>(acc: T, x: &V3<T>, p: &V3<T>, j: usize) -> T {
+        match j {
+            0 => fma(x[2], p[1], fnma(x[1], p[2], acc)),
+            1 => fma(x[0], p[2], fnma(x[2], p[0], acc)),
+            _ => fma(x[1], p[0], fnma(x[0], p[1], acc)),
+        }
+    }
+    let brow = |i: usize| [b[3 * i], b[3 * i + 1], b[3 * i + 2]];
+    let pcol = |j: usize| cross_add(p, &sym_col(c, j), &[b[j], b[3 + j], b[6 + j]]);
+    // Columns of B' + P C', and its rows, whose cross with p gives B'P + P C' P.
+    let pc = [pcol(0), pcol(1), pcol(2)];
+    let bpc_row = |i: usize| [pc[0][i], pc[1][i], pc[2][i]];
+    // A' - B'P - (B'P)^T - P C' P = A' - (B' + P C') P - (B'P)^T.
+    let aa = |e: usize, i: usize, j: usize| sub_cross_p(sub_cross_p(a[e], &bpc_row(i), p, j), &brow(j), p, i);
     let aa = [
-        a[0] - bp[0][0] - bp[0][0] - pcp[0][0],
-        a[1] - bp[0][1] - bp[1][0] - pcp[0][1],
-        a[2] - bp[0][2] - bp[2][0] - pcp[0][2],
-        a[3] - bp[1][1] - bp[1][1] - pcp[1][1],
-        a[4] - bp[1][2] - bp[2][1] - pcp[1][2],
-        a[5] - bp[2][2] - bp[2][2] - pcp[2][2],
+        aa(0, 0, 0),
+        aa(1, 0, 1),
+        aa(2, 0, 2),
+        aa(3, 1, 1),
+        aa(4, 1, 2),
+        aa(5, 2, 2),
     ];
     for e in 0..6 {
         to.a[e] = to.a[e] + aa[e];
         to.c[e] = to.c[e] + c[e];
     }
     for e in 0..9 {
-        to.b[e] = to.b[e] + (b[e] + pc[e % 3][e / 3]);
+        to.b[e] = to.b[e] + pc[e % 3][e / 3];
     }
 }
 
@@ -696,17 +742,17 @@ fn set_articulated<T: Real>(to: &mut Articulated<T>, b: &RigidInertia<T>) {
 #[inline(always)]
 fn articulated_mul<T: Real>(i: &Articulated<T>, m: &V6<T>) -> V6<T> {
     let (w, v) = ([m[0], m[1], m[2]], [m[3], m[4], m[5]]);
+    // Each row one fused chain: A w, then + B v (likewise B^T w + C v).
     let aw = sym_mul(&i.a, &w);
-    let bv = mul(&i.b, &v);
-    let btw = mul_t(&i.b, &w);
     let cv = sym_mul(&i.c, &v);
+    let b = |r: usize, c: usize| i.b[3 * r + c];
     [
-        aw[0] + bv[0],
-        aw[1] + bv[1],
-        aw[2] + bv[2],
-        btw[0] + cv[0],
-        btw[1] + cv[1],
-        btw[2] + cv[2],
+        fma(b(0, 2), v[2], fma(b(0, 1), v[1], fma(b(0, 0), v[0], aw[0]))),
+        fma(b(1, 2), v[2], fma(b(1, 1), v[1], fma(b(1, 0), v[0], aw[1]))),
+        fma(b(2, 2), v[2], fma(b(2, 1), v[1], fma(b(2, 0), v[0], aw[2]))),
+        fma(b(2, 0), w[2], fma(b(1, 0), w[1], fma(b(0, 0), w[0], cv[0]))),
+        fma(b(2, 1), w[2], fma(b(1, 1), w[1], fma(b(0, 1), w[0], cv[1]))),
+        fma(b(2, 2), w[2], fma(b(1, 2), w[1], fma(b(0, 2), w[0], cv[2]))),
     ]
 }
 
@@ -730,8 +776,8 @@ fn joint_pose<T: Real>(axis: &Axis, j: &JointKin, q: T, rot: &mut M3<T>, trans: 
             *rot = r0;
             for row in 0..3 {
                 let (a, b) = (r0[3 * row + ia], r0[3 * row + ib]);
-                rot[3 * row + ia] = a * c + b * s;
-                rot[3 * row + ib] = b * c - a * s;
+                rot[3 * row + ia] = fma(b, s, a * c);
+                rot[3 * row + ib] = fnma(a, s, b * c);
             }
             *trans = p0;
         }
@@ -886,7 +932,7 @@ fn motion_to_child<T: Real>(r: &Frame<'_, T>, p: &V3<T>, at_origin: bool, m: &V6
     let w = [m[0], m[1], m[2]];
     let wc = r.apply_t(&w);
     let v = [m[3], m[4], m[5]];
-    let l = r.apply_t(&if at_origin { v } else { sub3(&v, &cross(p, &w)) });
+    let l = r.apply_t(&if at_origin { v } else { cross_sub(p, &w, &v) });
     [wc[0], wc[1], wc[2], l[0], l[1], l[2]]
 }
 
@@ -895,7 +941,7 @@ fn motion_to_child<T: Real>(r: &Frame<'_, T>, p: &V3<T>, at_origin: bool, m: &V6
 fn force_to_parent<T: Real>(r: &Frame<'_, T>, p: &V3<T>, at_origin: bool, f: &V6<T>) -> V6<T> {
     let fl = r.apply(&[f[3], f[4], f[5]]);
     let rn = r.apply(&[f[0], f[1], f[2]]);
-    let n = if at_origin { rn } else { add3(&rn, &cross(p, &fl)) };
+    let n = if at_origin { rn } else { cross_add(p, &fl, &rn) };
     [n[0], n[1], n[2], fl[0], fl[1], fl[2]]
 }
 
@@ -903,12 +949,9 @@ fn force_to_parent<T: Real>(r: &Frame<'_, T>, p: &V3<T>, at_origin: bool, f: &V6
 #[inline(always)]
 fn bias_force<T: Real>(b: &RigidInertia<T>, v: &V6<T>) -> V6<T> {
     let (w, vl) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
-    let n = add3(&sym_mul(&b.ibar, &w), &cross(&b.h, &vl));
-    let f = sub3(
-        &[vl[0] * b.mass, vl[1] * b.mass, vl[2] * b.mass],
-        &cross(&b.h, &w),
-    );
-    let top = add3(&cross(&w, &n), &cross(&vl, &f));
+    let n = cross_add(&b.h, &vl, &sym_mul(&b.ibar, &w));
+    let f = cross_sub(&b.h, &w, &[vl[0] * b.mass, vl[1] * b.mass, vl[2] * b.mass]);
+    let top = cross_add(&vl, &f, &cross(&w, &n));
     let bot = cross(&w, &f);
     [top[0], top[1], top[2], bot[0], bot[1], bot[2]]
 }
@@ -963,7 +1006,7 @@ pub(crate) fn aba<S: pulp::Simd, T: Real>(
     armature: Option<&[T]>,
     qdd: &mut [T],
 ) {
-    let mut args = Aba {
+    let args = Aba {
         kin,
         bodies,
         ws,
@@ -973,21 +1016,31 @@ pub(crate) fn aba<S: pulp::Simd, T: Real>(
         armature,
         qdd,
     };
-    outlined(simd, Pass::<_, 0>(&mut args));
-    outlined(simd, Pass::<_, 1>(&mut args));
-    outlined(simd, Pass::<_, 2>(&mut args));
+    pulp::WithSimd::with_simd(args, simd)
 }
 
-/// The arguments of [`aba`], shared by its passes.
-struct Aba<'a, T> {
-    kin: &'a Kinematics,
-    bodies: &'a [RigidInertia<T>],
-    ws: &'a mut TreeWork<T>,
-    q: &'a [T],
-    qd: &'a [T],
-    tau: &'a [T],
-    armature: Option<&'a [T]>,
-    qdd: &'a mut [T],
+/// The arguments of [`aba`], shared by its passes; as an operation, [`aba`]
+/// itself (for [`crate::simd::Arch::dispatch`], which picks the level).
+pub(crate) struct Aba<'a, T> {
+    pub(crate) kin: &'a Kinematics,
+    pub(crate) bodies: &'a [RigidInertia<T>],
+    pub(crate) ws: &'a mut TreeWork<T>,
+    pub(crate) q: &'a [T],
+    pub(crate) qd: &'a [T],
+    pub(crate) tau: &'a [T],
+    pub(crate) armature: Option<&'a [T]>,
+    pub(crate) qdd: &'a mut [T],
+}
+
+impl<T: Real> pulp::WithSimd for Aba<'_, T> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let mut args = self;
+        outlined(simd, Pass::<_, 0>(&mut args));
+        outlined(simd, Pass::<_, 1>(&mut args));
+        outlined(simd, Pass::<_, 2>(&mut args));
+    }
 }
 
 /// Pass `P` of [`aba`] (0: placements and velocities, 1: articulated
@@ -1048,31 +1101,53 @@ fn forward_pass<T: Real>(args: &mut Aba<'_, T>) {
 /// still the largest function of the crate's build.
 #[inline(always)]
 fn backward_pass<S: pulp::Simd, T: Real>(simd: S, args: &mut Aba<'_, T>) {
+    // A function per axis and kind of `R0` ([`BackwardJoint`]).
+    macro_rules! per_r0 {
+        ($args:expr, $i:expr, $k:literal) => {
+            match $args.kin.joints[$i].rot0 {
+                Rot0::Identity => outlined(simd, BackwardJoint::<_, $k, 0>($args, $i)),
+                Rot0::Quarter(0, _) => outlined(simd, BackwardJoint::<_, $k, 1>($args, $i)),
+                Rot0::Quarter(1, _) => outlined(simd, BackwardJoint::<_, $k, 2>($args, $i)),
+                Rot0::Quarter(_, _) => outlined(simd, BackwardJoint::<_, $k, 3>($args, $i)),
+                _ => outlined(simd, BackwardJoint::<_, $k, 4>($args, $i)),
+            }
+        };
+    }
     for i in (0..args.kin.dof()).rev() {
         match args.kin.joints[i].axis {
-            Axis::RevUnit(0) => outlined(simd, BackwardJoint::<_, 0>(args, i)),
-            Axis::RevUnit(1) => outlined(simd, BackwardJoint::<_, 1>(args, i)),
-            Axis::RevUnit(2) => outlined(simd, BackwardJoint::<_, 2>(args, i)),
-            _ => outlined(simd, BackwardJoint::<_, 3>(args, i)),
+            Axis::RevUnit(0) => per_r0!(args, i, 0),
+            Axis::RevUnit(1) => per_r0!(args, i, 1),
+            Axis::RevUnit(2) => per_r0!(args, i, 2),
+            _ => outlined(simd, BackwardJoint::<_, 3, 4>(args, i)),
         }
     }
 }
 
 /// Joint `.1` of [`backward_pass`], for a revolute joint about `e_K`
-/// (`K < 3`) or any other joint (`K = 3`).
-struct BackwardJoint<'b, 'a, T, const K: usize>(&'b mut Aba<'a, T>, usize);
+/// (`K < 3`) or any other joint (`K = 3`), whose `R0` is the identity (`R
+/// = 0`), a quarter turn about `e_(R - 1)` (`R = 1, 2, 3`) or any other
+/// (`R = 4`). Both known when the function is compiled, its code is one
+/// straight line: a branch on `R0` inside it (a jump table) made LLVM
+/// spill the articulated inertia across it.
+struct BackwardJoint<'b, 'a, T, const K: usize, const R: usize>(&'b mut Aba<'a, T>, usize);
 
-impl<T: Real, const K: usize> pulp::WithSimd for BackwardJoint<'_, '_, T, K> {
+impl<T: Real, const K: usize, const R: usize> pulp::WithSimd for BackwardJoint<'_, '_, T, K, R> {
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         let BackwardJoint(args, i) = self;
         let n = args.kin.dof();
-        let j = &args.kin.joints[i];
+        let j = args.kin.joints[i];
         let ax = if K < 3 { Axis::RevUnit(K) } else { j.axis };
+        let rot0 = match (R, j.rot0) {
+            (0, _) => Rot0::Identity,
+            (1..=3, Rot0::Quarter(_, sigma)) => Rot0::Quarter(R - 1, sigma),
+            (_, other) => other,
+        };
+        let j = &JointKin { rot0, ..j };
         let ws = &mut *args.ws;
         let (head, tail) = ws.ia[..n].split_at_mut(i);
-        let ia = &mut tail[0];
+        let ia = &tail[0];
         let bias = &mut ws.pa[..n];
         let uu = ia_times_s(&ax, ia);
         let d = s_dot(&ax, &uu) + args.armature.map_or(T::splat(0.0), |a| a[i]);
@@ -1082,15 +1157,19 @@ impl<T: Real, const K: usize> pulp::WithSimd for BackwardJoint<'_, '_, T, K> {
         ws.u[i] = u;
         if let Some(pi) = j.parent {
             let ud: V6<T> = build(|e| uu[e] / d);
-            // I^a = I^A - U U^T / D, a symmetric rank-1 update of the blocks.
+            // I^a = I^A - U U^T / D, a symmetric rank-1 update of the
+            // blocks, into a local (I^A_i is not needed again: stored
+            // back, it was stored and reloaded for nothing).
+            let mut ia = *ia;
             sym_rank1_sub(&mut ia.a, &uu[..3], &ud[..3]);
             for e in 0..9 {
-                ia.b[e] = ia.b[e] - uu[e / 3] * ud[3 + e % 3];
+                ia.b[e] = fnma(uu[e / 3], ud[3 + e % 3], ia.b[e]);
             }
             sym_rank1_sub(&mut ia.c, &uu[3..], &ud[3..]);
+            let ia = &ia;
             // p^a = p^A + I^a c + U u / D
             let ic = articulated_mul(ia, &ws.c[i]);
-            let pa: V6<T> = build(|e| bias[i][e] + ic[e] + ud[e] * u);
+            let pa: V6<T> = build(|e| fma(ud[e], u, bias[i][e] + ic[e]));
             let (r, p) = (&ws.rot[i], &ws.trans[i]);
             let rotated = rotate_articulated(&ax, j, r, &ws.sc[i], ia);
             add_articulated_to_parent(p, j.at_origin, &rotated, &mut head[pi]);
@@ -1107,7 +1186,7 @@ impl<T: Real, const K: usize> pulp::WithSimd for BackwardJoint<'_, '_, T, K> {
 #[inline(always)]
 fn sym_rank1_sub<T: Real>(s: &mut S3<T>, u: &[T], ud: &[T]) {
     for (k, (i, j)) in UPPER.into_iter().enumerate() {
-        s[k] = s[k] - u[i] * ud[j];
+        s[k] = fnma(u[i], ud[j], s[k]);
     }
 }
 
@@ -1144,7 +1223,15 @@ fn acceleration_pass<T: Real>(args: &mut Aba<'_, T>) {
             let c = &bias_acc[i];
             let mut a: V6<T> = build(|e| x[e] + c[e]);
             let uu = &big_u[i];
-            let ua = uu[0] * a[0] + uu[1] * a[1] + uu[2] * a[2] + uu[3] * a[3] + uu[4] * a[4] + uu[5] * a[5];
+            let ua = fma(
+                uu[5],
+                a[5],
+                fma(
+                    uu[4],
+                    a[4],
+                    fma(uu[3], a[3], dot3(uu[0], a[0], uu[1], a[1], uu[2], a[2])),
+                ),
+            );
             let qi = (small_u[i] - ua) / big_d[i];
             qdd[i] = qi;
             add_s(&ax, &mut a, qi);
