@@ -11,7 +11,10 @@ use crate::multibody::model::check_physical;
 use crate::multibody::spatial::Inertia;
 use crate::multibody::Model;
 use crate::params::{Params, Shape};
+use crate::real::{Lanes, LANES};
 use crate::scenario::on_grid;
+use crate::simd::Arch;
+use crate::trig::sin_cos;
 
 /// The rigid-body parameters of a robot a user can perturb, per body and
 /// per joint, over its kinematics (`model`: joint placements, axes, limits,
@@ -220,21 +223,21 @@ impl ArmReference {
         self.amplitude.len() / self.offset.len().max(1)
     }
 
-    /// `q_d`, `qd_d`, `qdd_d` at `t` into the three slices.
+    /// `q_d`, `qd_d`, `qdd_d` at `t` into the three slices. The sines and
+    /// cosines are the core's [`crate::trig::sin_cos`] (docs/model.md
+    /// section 17, "The signals' sines"), [`LANES`] terms at a time on the
+    /// best instruction set (the same bits on every one): the platform's
+    /// `sin_cos`, one call per term, had been a twentieth of a Panda batch
+    /// step. Each joint sums its terms in their order.
     #[inline]
     pub fn sample_into(&self, t: f64, q: &mut [f64], qd: &mut [f64], qdd: &mut [f64]) {
-        let k = self.terms();
-        for j in 0..self.offset.len() {
-            let (mut p, mut v, mut a) = (self.offset[j], 0.0, 0.0);
-            for i in j * k..(j + 1) * k {
-                let (amp, w) = (self.amplitude[i], self.omega[i]);
-                let (s, c) = (w * t + self.phase[i]).sin_cos();
-                p += amp * s;
-                v += amp * w * c;
-                a -= amp * w * w * s;
-            }
-            (q[j], qd[j], qdd[j]) = (p, v, a);
-        }
+        Arch::active().dispatch(Sample {
+            reference: self,
+            t,
+            q,
+            qd,
+            qdd,
+        });
     }
 
     fn validate(&self, n: usize) -> Result<()> {
@@ -262,6 +265,62 @@ impl ArmReference {
     }
 }
 
+/// [`ArmReference::sample_into`] as an operation for [`Arch::dispatch`].
+struct Sample<'a> {
+    reference: &'a ArmReference,
+    t: f64,
+    q: &'a mut [f64],
+    qd: &'a mut [f64],
+    qdd: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Sample<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Sample {
+            reference: r,
+            t,
+            q,
+            qd,
+            qdd,
+        } = self;
+        let k = r.terms();
+        let n = r.offset.len();
+        if k == 0 {
+            q[..n].copy_from_slice(&r.offset);
+            qd[..n].fill(0.0);
+            qdd[..n].fill(0.0);
+            return;
+        }
+        let (amplitude, omega, phase) = (&r.amplitude[..n * k], &r.omega[..n * k], &r.phase[..n * k]);
+        let (mut p, mut v, mut a) = (0.0, 0.0, 0.0);
+        for start in (0..n * k).step_by(LANES) {
+            let m = (n * k - start).min(LANES);
+            // The last chunk's unused lanes repeat its last term.
+            let x = Lanes::from_fn(|l| {
+                let i = (start + l).min(n * k - 1);
+                omega[i] * t + phase[i]
+            });
+            let (s, c) = sin_cos(x);
+            for l in 0..m {
+                let i = start + l;
+                let j = i / k;
+                if i % k == 0 {
+                    (p, v, a) = (r.offset[j], 0.0, 0.0);
+                }
+                let (amp, w, s, c) = (amplitude[i], omega[i], s.0[l], c.0[l]);
+                p += amp * s;
+                v += amp * w * c;
+                a -= amp * w * w * s;
+                if i % k == k - 1 {
+                    (q[j], qd[j], qdd[j]) = (p, v, a);
+                }
+            }
+        }
+    }
+}
+
 /// The disturbance: `tau_d,j(t) = scale * sum_k [t >= t_on,k] a_kj sin(w_k
 /// t + phi_k)` ("Simulation tests"), per-joint amplitudes (K, n).
 #[derive(Debug, Clone, PartialEq)]
@@ -286,7 +345,7 @@ impl ArmDisturbance {
         out.fill(0.0);
         for k in 0..self.t_on.len() {
             if active(k) {
-                let s = self.scale * (self.omega[k] * t + self.phase[k]).sin();
+                let s = self.scale * sin_cos(self.omega[k] * t + self.phase[k]).0;
                 for (o, a) in out.iter_mut().zip(&self.amplitude[k * n..(k + 1) * n]) {
                     *o += a * s;
                 }
@@ -618,5 +677,53 @@ impl Params for ArmScenario {
         Range::NonNegative.check_all("measurement.noise_std", &m.noise_std)?;
         Range::Positive.check_all("measurement.sample_time", &[m.sample_time])?;
         Range::Positive.check_all("measurement.bandwidth", &[m.bandwidth])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `sample_into` (the core's `sin_cos`, four terms at a time, the
+    /// chunks crossing joints) against the formula term by term with the
+    /// platform's `sin_cos`: the two sines are each within an ulp of the
+    /// exact value, so the sums agree to a few ulps of their terms.
+    #[test]
+    fn sample_into_is_the_sum_of_its_sinusoids() {
+        for (n, k) in [(7, 3), (2, 1), (3, 2), (5, 0), (1, 5)] {
+            let e = |i: usize, a: f64| a * ((i * 7 + 3) % 11) as f64 / 11.0;
+            let r = ArmReference {
+                offset: (0..n).map(|j| e(j, 1.0) - 0.5).collect(),
+                amplitude: (0..n * k).map(|i| e(i, 0.4) + 0.1).collect(),
+                omega: (0..n * k).map(|i| e(i + 1, 9.0) + 0.5).collect(),
+                phase: (0..n * k).map(|i| e(i + 2, 6.0) - 3.0).collect(),
+            };
+            let (mut q, mut qd, mut qdd) = (vec![f64::NAN; n], vec![f64::NAN; n], vec![f64::NAN; n]);
+            for t in [0.0, 0.37, 2.5, 9.999, 1234.5] {
+                r.sample_into(t, &mut q, &mut qd, &mut qdd);
+                for j in 0..n {
+                    let (mut p, mut v, mut a, mut scale) = (r.offset[j], 0.0, 0.0, 1.0f64);
+                    for i in j * k..(j + 1) * k {
+                        let (amp, w) = (r.amplitude[i], r.omega[i]);
+                        let (s, c) = (w * t + r.phase[i]).sin_cos();
+                        p += amp * s;
+                        v += amp * w * c;
+                        a -= amp * w * w * s;
+                        scale = scale.max(amp * w * w);
+                    }
+                    let tol = 8.0 * f64::EPSILON * scale;
+                    assert!(
+                        (q[j] - p).abs() <= tol,
+                        "q n={n} k={k} t={t} j={j}: {} vs {p}",
+                        q[j]
+                    );
+                    assert!((qd[j] - v).abs() <= tol, "qd n={n} k={k} t={t} j={j}");
+                    assert!((qdd[j] - a).abs() <= tol, "qdd n={n} k={k} t={t} j={j}");
+                    if k == 0 {
+                        assert_eq!((q[j], qd[j], qdd[j]), (r.offset[j], 0.0, 0.0));
+                    }
+                }
+            }
+        }
     }
 }
