@@ -249,8 +249,9 @@ impl Real for Lanes {
     }
     #[inline(always)]
     fn std_sin_cos_beyond(self, limit: f64, s: Self, c: Self) -> (Self, Self) {
-        // The common case (every lane in range) is one vector compare.
-        if self.0.iter().all(|x| x.abs() <= limit) {
+        // The common case (every lane in range) is one vector compare: a
+        // non-short-circuit `&` (`all` branched once per lane).
+        if self.0.iter().fold(true, |ok, x| ok & (x.abs() <= limit)) {
             return (s, c);
         }
         let mut so = s.0;

@@ -223,21 +223,29 @@ pub(crate) struct Articulated<T> {
     c: S3<T>,
 }
 
-/// The buffers of [`aba`] for `n` joints.
+/// The buffers of [`aba`] for `n` joints, joint by joint: one bounds
+/// check reaches all of a joint's (a vector per quantity took one check
+/// per access in the backward pass, whose joint index LLVM cannot bound).
 #[derive(Debug, Clone)]
 pub(crate) struct TreeWork<T> {
-    rot: Vec<M3<T>>,
+    j: Vec<JointWork<T>>,
+}
+
+/// One joint's buffers of [`aba`].
+#[derive(Debug, Clone, Copy)]
+struct JointWork<T> {
+    rot: M3<T>,
     /// `(sin q, cos q)` of the coordinate-axis revolute joints.
-    sc: Vec<[T; 2]>,
-    trans: Vec<V3<T>>,
-    v: Vec<V6<T>>,
-    c: Vec<V6<T>>,
-    ia: Vec<Articulated<T>>,
-    pa: Vec<V6<T>>,
-    uu: Vec<V6<T>>,
-    d: Vec<T>,
-    u: Vec<T>,
-    a: Vec<V6<T>>,
+    sc: [T; 2],
+    trans: V3<T>,
+    v: V6<T>,
+    c: V6<T>,
+    ia: Articulated<T>,
+    pa: V6<T>,
+    uu: V6<T>,
+    d: T,
+    u: T,
+    a: V6<T>,
 }
 
 impl<T: Real> TreeWork<T> {
@@ -249,19 +257,20 @@ impl<T: Real> TreeWork<T> {
             b: [z; 9],
             c: [z; 6],
         };
-        Self {
-            rot: vec![[z; 9]; n],
-            sc: vec![[z; 2]; n],
-            trans: vec![[z; 3]; n],
-            v: vec![[z; 6]; n],
-            c: vec![[z; 6]; n],
-            ia: vec![art; n],
-            pa: vec![[z; 6]; n],
-            uu: vec![[z; 6]; n],
-            d: vec![z; n],
-            u: vec![z; n],
-            a: vec![[z; 6]; n],
-        }
+        let one = JointWork {
+            rot: [z; 9],
+            sc: [z; 2],
+            trans: [z; 3],
+            v: [z; 6],
+            c: [z; 6],
+            ia: art,
+            pa: [z; 6],
+            uu: [z; 6],
+            d: z,
+            u: z,
+            a: [z; 6],
+        };
+        Self { j: vec![one; n] }
     }
 }
 
@@ -1069,27 +1078,26 @@ fn forward_pass<T: Real>(args: &mut Aba<'_, T>) {
     // bounds checks (only the parents' indices are checked).
     let joints = &args.kin.joints[..n];
     let (bodies, q, qd) = (&args.bodies[..n], &args.q[..n], &args.qd[..n]);
-    let ws = &mut *args.ws;
-    let (rot, trans, sc) = (&mut ws.rot[..n], &mut ws.trans[..n], &mut ws.sc[..n]);
-    let (vel, bias_acc) = (&mut ws.v[..n], &mut ws.c[..n]);
-    let (art, bias) = (&mut ws.ia[..n], &mut ws.pa[..n]);
+    let w = &mut args.ws.j[..n];
     for i in 0..n {
         let j = &joints[i];
         by_axis!(j.axis, |ax| {
-            joint_pose(&ax, j, q[i], &mut rot[i], &mut trans[i], &mut sc[i]);
-            let (r, p) = (&rot[i], &trans[i]);
+            let vp = j.parent.map(|pi| w[pi].v);
+            let wi = &mut w[i];
+            joint_pose(&ax, j, q[i], &mut wi.rot, &mut wi.trans, &mut wi.sc);
             let vj = s_times(&ax, qd[i]);
-            let v = match j.parent {
-                Some(pi) => {
-                    let vp = motion_to_child(&Frame::new(ax, j, r, &sc[i]), p, j.at_origin, &vel[pi]);
+            let v = match vp {
+                Some(vp) => {
+                    let frame = Frame::new(ax, j, &wi.rot, &wi.sc);
+                    let vp = motion_to_child(&frame, &wi.trans, j.at_origin, &vp);
                     build(|e| vp[e] + vj[e])
                 }
                 None => vj,
             };
-            bias_acc[i] = cross_s(&ax, &v, qd[i]);
-            set_articulated(&mut art[i], &bodies[i]);
-            bias[i] = bias_force(&bodies[i], &v);
-            vel[i] = v;
+            wi.c = cross_s(&ax, &v, qd[i]);
+            set_articulated(&mut wi.ia, &bodies[i]);
+            wi.pa = bias_force(&bodies[i], &v);
+            wi.v = v;
         });
     }
 }
@@ -1145,22 +1153,18 @@ impl<T: Real, const K: usize, const R: usize> pulp::WithSimd for BackwardJoint<'
             (_, other) => other,
         };
         let j = &JointKin { rot0, ..j };
-        let ws = &mut *args.ws;
-        let (head, tail) = ws.ia[..n].split_at_mut(i);
-        let ia = &tail[0];
-        let bias = &mut ws.pa[..n];
-        let uu = ia_times_s(&ax, ia);
+        let (head, tail) = args.ws.j[..n].split_at_mut(i);
+        let w = &mut tail[0];
+        let uu = ia_times_s(&ax, &w.ia);
         let d = s_dot(&ax, &uu) + args.armature.map_or(T::splat(0.0), |a| a[i]);
-        let u = args.tau[i] - s_dot(&ax, &bias[i]);
-        ws.uu[i] = uu;
-        ws.d[i] = d;
-        ws.u[i] = u;
+        let u = args.tau[i] - s_dot(&ax, &w.pa);
+        (w.uu, w.d, w.u) = (uu, d, u);
         if let Some(pi) = j.parent {
             let ud: V6<T> = build(|e| uu[e] / d);
             // I^a = I^A - U U^T / D, a symmetric rank-1 update of the
             // blocks, into a local (I^A_i is not needed again: stored
             // back, it was stored and reloaded for nothing).
-            let mut ia = *ia;
+            let mut ia = w.ia;
             sym_rank1_sub(&mut ia.a, &uu[..3], &ud[..3]);
             for e in 0..9 {
                 ia.b[e] = fnma(uu[e / 3], ud[3 + e % 3], ia.b[e]);
@@ -1168,14 +1172,15 @@ impl<T: Real, const K: usize, const R: usize> pulp::WithSimd for BackwardJoint<'
             sym_rank1_sub(&mut ia.c, &uu[3..], &ud[3..]);
             let ia = &ia;
             // p^a = p^A + I^a c + U u / D
-            let ic = articulated_mul(ia, &ws.c[i]);
-            let pa: V6<T> = build(|e| fma(ud[e], u, bias[i][e] + ic[e]));
-            let (r, p) = (&ws.rot[i], &ws.trans[i]);
-            let rotated = rotate_articulated(&ax, j, r, &ws.sc[i], ia);
-            add_articulated_to_parent(p, j.at_origin, &rotated, &mut head[pi]);
-            let fp = force_to_parent(&Frame::new(ax, j, r, &ws.sc[i]), p, j.at_origin, &pa);
+            let ic = articulated_mul(ia, &w.c);
+            let pa: V6<T> = build(|e| fma(ud[e], u, w.pa[e] + ic[e]));
+            let (r, p) = (&w.rot, &w.trans);
+            let rotated = rotate_articulated(&ax, j, r, &w.sc, ia);
+            let parent = &mut head[pi];
+            add_articulated_to_parent(p, j.at_origin, &rotated, &mut parent.ia);
+            let fp = force_to_parent(&Frame::new(ax, j, r, &w.sc), p, j.at_origin, &pa);
             for e in 0..6 {
-                bias[pi][e] = bias[pi][e] + fp[e];
+                parent.pa[e] = parent.pa[e] + fp[e];
             }
         }
     }
@@ -1197,11 +1202,7 @@ fn acceleration_pass<T: Real>(args: &mut Aba<'_, T>) {
     let n = args.kin.dof();
     let joints = &args.kin.joints[..n];
     let qdd = &mut args.qdd[..n];
-    let ws = &mut *args.ws;
-    let (rot, trans, bias_acc) = (&ws.rot[..n], &ws.trans[..n], &ws.c[..n]);
-    let sc = &ws.sc[..n];
-    let (big_u, big_d, small_u) = (&ws.uu[..n], &ws.d[..n], &ws.u[..n]);
-    let acc = &mut ws.a[..n];
+    let w = &mut args.ws.j[..n];
     let g = args.kin.gravity;
     let a0: V6<T> = [
         k(0.0),
@@ -1215,14 +1216,15 @@ fn acceleration_pass<T: Real>(args: &mut Aba<'_, T>) {
         let j = &joints[i];
         by_axis!(j.axis, |ax| {
             let ap = match j.parent {
-                Some(pi) => acc[pi],
+                Some(pi) => w[pi].a,
                 None => a0,
             };
-            let frame = Frame::new(ax, j, &rot[i], &sc[i]);
-            let x = motion_to_child(&frame, &trans[i], j.at_origin, &ap);
-            let c = &bias_acc[i];
+            let wi = &mut w[i];
+            let frame = Frame::new(ax, j, &wi.rot, &wi.sc);
+            let x = motion_to_child(&frame, &wi.trans, j.at_origin, &ap);
+            let c = &wi.c;
             let mut a: V6<T> = build(|e| x[e] + c[e]);
-            let uu = &big_u[i];
+            let uu = &wi.uu;
             let ua = fma(
                 uu[5],
                 a[5],
@@ -1232,10 +1234,10 @@ fn acceleration_pass<T: Real>(args: &mut Aba<'_, T>) {
                     fma(uu[3], a[3], dot3(uu[0], a[0], uu[1], a[1], uu[2], a[2])),
                 ),
             );
-            let qi = (small_u[i] - ua) / big_d[i];
+            let qi = (wi.u - ua) / wi.d;
             qdd[i] = qi;
             add_s(&ax, &mut a, qi);
-            acc[i] = a;
+            wi.a = a;
         });
     }
 }
