@@ -132,6 +132,23 @@ struct Lp {
     gains: Gains,
     motors: [Vec<Lanes>; 3],
     u_max: Vec<Lanes>,
+}
+
+/// The buffers a group's step writes before it reads them, shared by the
+/// groups of a lockstep: one group's step after another's finds them in
+/// the L1 cache (a set per group, 16 groups' buffers were half a
+/// megabyte, and each step missed the L1 cache about 900 times).
+struct Scratch {
+    bufs: EvalBufs,
+    /// The current stage's derivative, the weighted sum of the stages so
+    /// far, the current stage's state.
+    k: Vec<Lanes>,
+    sum: Vec<Lanes>,
+    tmp: Vec<Lanes>,
+}
+
+/// [`Lp::eval`]'s buffers.
+struct EvalBufs {
     ws: TreeWork<Lanes>,
     u: Vec<Lanes>,
     u_app: Vec<Lanes>,
@@ -139,14 +156,35 @@ struct Lp {
     tau: Vec<Lanes>,
 }
 
+impl Scratch {
+    /// For `n` joints (PID-SMC's `6 n` states).
+    fn new(n: usize) -> Self {
+        let z = |len: usize| vec![Lanes::splat(0.0); len];
+        Self {
+            bufs: EvalBufs {
+                ws: TreeWork::new(n),
+                u: z(n),
+                u_app: z(n),
+                qdd: z(n),
+                tau: z(n),
+            },
+            k: z(6 * n),
+            sum: z(6 * n),
+            tmp: z(6 * n),
+        }
+    }
+}
+
 impl Lp {
     /// [`super::run`]'s `Loop::eval` for PID-SMC (behind its filter), lane
     /// by lane: the same operations in the same order.
     // Always inlined, into `Group::stage_body` (see there).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn eval<S: pulp::Simd>(
-        &mut self,
+        &self,
         simd: S,
+        scratch: &mut EvalBufs,
         plant: &Plant,
         x: &[Lanes],
         r: [&[Lanes]; 3],
@@ -169,10 +207,10 @@ impl Lp {
         let (disv, dxc) = drest.split_at_mut(n);
         let dxc = &mut dxc[..n];
         let (u, u_app, qdd, tau) = (
-            &mut self.u[..n],
-            &mut self.u_app[..n],
-            &mut self.qdd[..n],
-            &mut self.tau[..n],
+            &mut scratch.u[..n],
+            &mut scratch.u_app[..n],
+            &mut scratch.qdd[..n],
+            &mut scratch.tau[..n],
         );
         let [inertia, damping, tpv] = &self.motors;
         let (inertia, damping, tpv, u_max) = (&inertia[..n], &damping[..n], &tpv[..n], &self.u_max[..n]);
@@ -192,7 +230,7 @@ impl Lp {
             simd,
             &self.kin,
             &plant.bodies,
-            &mut self.ws,
+            &mut scratch.ws,
             q,
             qd,
             tau,
@@ -413,11 +451,6 @@ struct Group<'a> {
     lp: Lp,
     plants: Vec<Plant>,
     x: Vec<Lanes>,
-    /// The current stage's derivative, the weighted sum of the stages so
-    /// far, the current stage's state.
-    k: Vec<Lanes>,
-    sum: Vec<Lanes>,
-    tmp: Vec<Lanes>,
     /// [`runaway_bound`] of each state.
     limits: Vec<f64>,
     metrics: LaneMetrics,
@@ -488,20 +521,13 @@ impl<'a> Group<'a> {
             x[n + i] = lanes_of(group, |sc, _| sc.initial_qd[i]);
         }
         // (PID-SMC's initial integral state is 0, as `ArmLaw::initial_state`.)
-        let z = || vec![Lanes::splat(0.0); n];
         let lp = Lp {
             n,
             kin: Kinematics::of(&s0.phases[0].1),
             gains,
             motors,
             u_max,
-            ws: TreeWork::new(n),
-            u: z(),
-            u_app: z(),
-            qdd: z(),
-            tau: z(),
         };
-        let z = || vec![Lanes::splat(0.0); len];
         Self {
             arch: Arch::active(),
             s0,
@@ -510,9 +536,6 @@ impl<'a> Group<'a> {
             lp,
             plants,
             x,
-            k: z(),
-            sum: z(),
-            tmp: z(),
             limits: (0..len).map(|i| runaway_bound(i, n)).collect(),
             metrics: LaneMetrics::new(n, group.len()),
             phase: 0,
@@ -525,7 +548,7 @@ impl<'a> Group<'a> {
     /// Step `step` with its `nodes` (`step == n_steps`: only the boundary
     /// at `t_final`, its metrics); then `live` says whether a lane still
     /// runs.
-    fn step(&mut self, step: usize, nodes: &LaneNodes<'_>) {
+    fn step(&mut self, step: usize, nodes: &LaneNodes<'_>, scratch: &mut Scratch) {
         let s0 = self.s0;
         let last = step == s0.n_steps;
         while self.phase + 1 < s0.phases.len() && s0.phases[self.phase + 1].0 <= step {
@@ -536,13 +559,13 @@ impl<'a> Group<'a> {
         // (The boundary's metrics are taken in stage 0, the update and the
         // runaway test in the last stage: so they run on the dispatched
         // instruction set too, not the baseline's SSE2.)
-        self.stage(0, nodes);
+        self.stage(0, nodes, scratch);
         if last {
             self.live = false;
             return;
         }
         for s in 1..STAGES.len() {
-            self.stage(s, nodes);
+            self.stage(s, nodes, scratch);
         }
     }
 
@@ -552,10 +575,11 @@ impl<'a> Group<'a> {
     /// steps inlined them once per stage and multiplied the crate's build
     /// time).
     #[inline(never)]
-    fn stage(&mut self, s: usize, nodes: &LaneNodes<'_>) {
+    fn stage(&mut self, s: usize, nodes: &LaneNodes<'_>, scratch: &mut Scratch) {
         self.arch.dispatch(Stage {
             group: self,
             nodes,
+            scratch,
             s,
         });
     }
@@ -565,28 +589,31 @@ impl<'a> Group<'a> {
     // Always inlined, into `Stage::with_simd`, so that it is compiled for
     // each instruction set (`crate::simd`).
     #[inline(always)]
-    fn stage_body<S: pulp::Simd>(&mut self, simd: S, nodes: &LaneNodes<'_>, s: usize) {
+    fn stage_body<S: pulp::Simd>(&mut self, simd: S, nodes: &LaneNodes<'_>, scratch: &mut Scratch, s: usize) {
         let (node, c, w) = STAGES[s];
         let plant = &self.plants[self.phase];
+        let len = self.x.len();
+        let Scratch { bufs, k, sum, tmp } = scratch;
+        let (k, sum, tmp) = (&mut k[..len], &mut sum[..len], &mut tmp[..len]);
         let input: &[Lanes] = if s == 0 {
             &self.x
         } else {
             // (The lone run's steps: 0.5 * dt, and 1.0 * dt = dt.)
-            add_scaled(simd, &mut self.tmp, &self.x, c * self.dt, &self.k);
-            &self.tmp
+            add_scaled(simd, tmp, &self.x, c * self.dt, k);
+            tmp
         };
         self.lp
-            .eval(simd, plant, input, nodes.r(node), &nodes.tau_d[node], &mut self.k);
+            .eval(simd, bufs, plant, input, nodes.r(node), &nodes.tau_d[node], k);
         if s == 0 {
-            self.sum.copy_from_slice(&self.k);
+            sum.copy_from_slice(k);
             let n = self.lp.n;
             self.metrics
-                .observe(self.in_window, &nodes.r[0][0], &self.x[..n], &self.lp.u_app);
+                .observe(self.in_window, &nodes.r[0][0], &self.x[..n], &bufs.u_app);
         } else {
-            add_scaled_to(simd, &mut self.sum, w, &self.k);
+            add_scaled_to(simd, sum, w, k);
         }
         if s + 1 == STAGES.len() {
-            add_scaled_to(simd, &mut self.x, self.dt / 6.0, &self.sum);
+            add_scaled_to(simd, &mut self.x, self.dt / 6.0, sum);
             self.live = self.metrics.check_runaway(&self.x, &self.limits, self.step);
         }
     }
@@ -634,6 +661,7 @@ impl<'a> Group<'a> {
 struct Stage<'b, 'a, 'n> {
     group: &'b mut Group<'a>,
     nodes: &'b LaneNodes<'n>,
+    scratch: &'b mut Scratch,
     s: usize,
 }
 
@@ -641,7 +669,7 @@ impl pulp::WithSimd for Stage<'_, '_, '_> {
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
-        self.group.stage_body(simd, self.nodes, self.s);
+        self.group.stage_body(simd, self.nodes, self.scratch, self.s);
     }
 }
 
@@ -664,6 +692,8 @@ fn run_lockstep(groups: &[Vec<(&ArmScenario, &Setup)>], opts: &SimOptions) -> Ve
         runs.push(Group::new(group, class, opts));
     }
     let steps = runs.iter().map(|g| g.s0.n_steps).max().unwrap_or(0);
+    // (Sized for the most joints: the groups may differ in their robots.)
+    let mut scratch = Scratch::new(groups.iter().map(|g| g[0].0.dof()).max().unwrap_or(0));
     let mut needed = vec![false; classes.len()];
     for step in 0..=steps {
         if step % INTERRUPT_EVERY == 0 && step < steps {
@@ -687,7 +717,7 @@ fn run_lockstep(groups: &[Vec<(&ArmScenario, &Setup)>], opts: &SimOptions) -> Ve
             c.step(step, opts.dt);
         }
         for g in runs.iter_mut().filter(|g| g.live && step <= g.s0.n_steps) {
-            g.step(step, &classes[g.class]);
+            g.step(step, &classes[g.class], &mut scratch);
         }
     }
     runs.into_iter()
