@@ -193,6 +193,7 @@ fn eigenvalues(a: &M9, filtered: bool) -> Vec<Complex<f64>> {
 /// Gershgorin fallback of [`eigenvalues`] (shared with the general path's
 /// bound, `crate::arm`).
 pub(crate) fn dense_eigenvalues(m: nalgebra::DMatrix<f64>) -> Vec<Complex<f64>> {
+    let m = balanced(m);
     // Entries span ~1 to ~1e5, so a too-strict tolerance may not converge.
     for eps in [1e-12, 1e-10, 1e-8] {
         if let Some(schur) = nalgebra::linalg::Schur::try_new(m.clone(), eps, 10_000) {
@@ -201,6 +202,60 @@ pub(crate) fn dense_eigenvalues(m: nalgebra::DMatrix<f64>) -> Vec<Complex<f64>> 
     }
     let norm = m.row_iter().map(|r| r.abs().sum()).fold(0.0, f64::max);
     vec![Complex::new(-norm, 0.0)]
+}
+
+/// `D^-1 A D` balanced as LAPACK's `gebal` does before its eigenvalues
+/// (Parlett and Reinsch: `D` of powers of two, each row's off-diagonal
+/// norm brought near its column's), which has `A`'s eigenvalues. The QR
+/// iteration of an unbalanced matrix can be far off: with gears of
+/// 1e-300 the Jacobian's entries span 1e-300 to 1e303, and nalgebra's
+/// Schur form gave eigenvalues of 1e294 (and NaN) to a loop whose
+/// balanced norm is ~1e3. `A` itself if a scaling would overflow or
+/// underflow an entry (powers of two are exact only between).
+fn balanced(a: nalgebra::DMatrix<f64>) -> nalgebra::DMatrix<f64> {
+    let n = a.nrows();
+    let mut m = a.clone();
+    for _sweep in 0..40 {
+        let mut done = true;
+        for i in 0..n {
+            let (mut c, mut r) = (0.0, 0.0);
+            for j in (0..n).filter(|&j| j != i) {
+                c += m[(j, i)].abs();
+                r += m[(i, j)].abs();
+            }
+            if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
+                continue;
+            }
+            let (total, mut f, mut cs) = (c + r, 1.0, c);
+            while cs < r / 2.0 {
+                f *= 2.0;
+                cs *= 4.0;
+            }
+            while cs >= r * 2.0 {
+                f /= 2.0;
+                cs /= 4.0;
+            }
+            if (cs + r) / f < 0.95 * total {
+                done = false;
+                for j in 0..n {
+                    m[(i, j)] /= f;
+                    m[(j, i)] *= f;
+                }
+            }
+        }
+        if done {
+            break;
+        }
+    }
+    let exact = a
+        .iter()
+        .zip(m.iter())
+        .all(|(&x, &y)| (x == 0.0 && y == 0.0) || (y.is_finite() && y.abs() >= f64::MIN_POSITIVE));
+    if exact {
+        m
+    } else {
+        a
+    }
 }
 
 /// The shortest reach of RK4's stability region along a ray into the left
@@ -257,12 +312,16 @@ pub(crate) fn certifies_from(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64,
         }
     }
     // The sums round; a relative margin far above their error keeps the
-    // condition sufficient.
+    // condition sufficient. Powers of two scale exactly only while the
+    // entries stay normal: an entry that underflowed (to a subnormal or
+    // zero) lost its value, and a norm without it could certify a step the
+    // eigenvalues refuse, so then no certificate.
     let holds = |m: &[f64]| {
         let norm = (0..n)
             .map(|i| m[i * n..(i + 1) * n].iter().sum::<f64>())
             .fold(0.0, f64::max);
         norm * (1.0 + 1e-9) * dt <= MIN_RAY_REACH
+            && (0..n * n).all(|k| m[k] >= f64::MIN_POSITIVE || a(k / n, k % n) == 0.0)
     };
     for _sweep in 0..20 {
         if holds(&m) {
@@ -387,6 +446,34 @@ mod tests {
         }
         assert!(least >= MIN_RAY_REACH, "{least}");
         assert!(least < 2.62, "{least}"); // the margin is small: 2.6156
+    }
+
+    /// Gears near the smallest doubles make Jacobian entries at both ends
+    /// of the range (1e-300 to 1e303). Unbalanced, nalgebra's Schur form
+    /// gave eigenvalues of 1e294 and NaN, a bound of ~3e-295 s, while the
+    /// (balanced) certificate admitted 1e-3 s: `simulate` ran a step that
+    /// `max_stable_dt` refused (found by
+    /// tests/test_hypothesis.py::test_simulate_outcomes). With the matrix
+    /// balanced first ([`balanced`]), check_step and step_bound agree for
+    /// every law, at every step.
+    #[test]
+    fn extreme_gears_bound_agrees_with_the_certificate() {
+        let mut sc = Scenario::paper();
+        sc.set_params(&[
+            ("actuator.gear", &[9e-300, 8e-300, 1e-300]),
+            ("actuator.dm", &[0.0, 0.0, 0.0]),
+            ("disturbance.scale", &[1e6]),
+            ("t_final", &[0.01]),
+        ])
+        .unwrap();
+        for (name, c) in crate::controllers::kernel_laws() {
+            let bound = step_bound(&sc, &c).max_dt;
+            assert!(bound.is_finite() && bound > 0.0, "{name}: {bound}");
+            for dt in [1e-3, 1e-4, 1e-6, 2.0 * bound, 0.5 * bound] {
+                let admitted = check_step(&sc, &c, dt).is_ok();
+                assert_eq!(admitted, dt <= bound, "{name}: dt {dt}, bound {bound}");
+            }
+        }
     }
 
     /// The certificate is sufficient (never admits a step the eigenvalues
