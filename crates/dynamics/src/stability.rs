@@ -214,48 +214,60 @@ pub(crate) fn dense_eigenvalues(m: nalgebra::DMatrix<f64>) -> Vec<Complex<f64>> 
 /// underflow an entry (powers of two are exact only between).
 fn balanced(a: nalgebra::DMatrix<f64>) -> nalgebra::DMatrix<f64> {
     let n = a.nrows();
-    let mut m = a.clone();
+    let mut m: Vec<f64> = (0..n * n).map(|k| a[(k / n, k % n)]).collect();
     for _sweep in 0..40 {
-        let mut done = true;
-        for i in 0..n {
-            let (mut c, mut r) = (0.0, 0.0);
-            for j in (0..n).filter(|&j| j != i) {
-                c += m[(j, i)].abs();
-                r += m[(i, j)].abs();
-            }
-            if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
-                continue;
-            }
-            let (total, mut f, mut cs) = (c + r, 1.0, c);
-            while cs < r / 2.0 {
-                f *= 2.0;
-                cs *= 4.0;
-            }
-            while cs >= r * 2.0 {
-                f /= 2.0;
-                cs /= 4.0;
-            }
-            if (cs + r) / f < 0.95 * total {
-                done = false;
-                for j in 0..n {
-                    m[(i, j)] /= f;
-                    m[(j, i)] *= f;
-                }
-            }
-        }
-        if done {
+        if balance_sweep(n, &mut m, |_, _| {}) {
             break;
         }
     }
-    let exact = a
-        .iter()
-        .zip(m.iter())
-        .all(|(&x, &y)| (x == 0.0 && y == 0.0) || (y.is_finite() && y.abs() >= f64::MIN_POSITIVE));
+    let exact = (0..n * n).all(|k| {
+        let (x, y) = (a[(k / n, k % n)], m[k]);
+        (x == 0.0 && y == 0.0) || (y.is_finite() && y.abs() >= f64::MIN_POSITIVE)
+    });
     if exact {
-        m
+        nalgebra::DMatrix::from_fn(n, n, |i, j| m[i * n + j])
     } else {
         a
     }
+}
+
+/// One sweep of Parlett and Reinsch's balancing of the row-major `n x n`
+/// matrix `m`, in place: for each `i`, `d_i` scaled by the power of two `f`
+/// that brings row `i`'s off-diagonal norm near column `i`'s, when that
+/// shrinks their sum by 5 % (LAPACK's `gebal`; `D^-1 M D`: row `i` / `f`,
+/// column `i` * `f`), and `on_scale(i, f)` told. Returns whether nothing
+/// changed.
+fn balance_sweep(n: usize, m: &mut [f64], mut on_scale: impl FnMut(usize, f64)) -> bool {
+    let mut done = true;
+    for i in 0..n {
+        let (mut c, mut r) = (0.0, 0.0);
+        for j in (0..n).filter(|&j| j != i) {
+            c += m[j * n + i].abs();
+            r += m[i * n + j].abs();
+        }
+        if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
+            continue;
+        }
+        let total = c + r;
+        let mut f = 1.0;
+        while c < r / 2.0 {
+            f *= 2.0;
+            c *= 4.0;
+        }
+        while c >= r * 2.0 {
+            f /= 2.0;
+            c /= 4.0;
+        }
+        if (c + r) / f < 0.95 * total {
+            done = false;
+            on_scale(i, f);
+            for j in 0..n {
+                m[i * n + j] /= f;
+                m[j * n + i] *= f;
+            }
+        }
+    }
+    done
 }
 
 /// The shortest reach of RK4's stability region along a ray into the left
@@ -327,37 +339,7 @@ pub(crate) fn certifies_from(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64,
         if holds(&m) {
             return true;
         }
-        let mut done = true;
-        for i in 0..n {
-            let (mut c, mut r) = (0.0, 0.0);
-            for j in (0..n).filter(|&j| j != i) {
-                c += m[j * n + i];
-                r += m[i * n + j];
-            }
-            if c == 0.0 || r == 0.0 {
-                continue;
-            }
-            let total = c + r;
-            let mut f = 1.0;
-            while c < r / 2.0 {
-                f *= 2.0;
-                c *= 4.0;
-            }
-            while c >= r * 2.0 {
-                f /= 2.0;
-                c /= 4.0;
-            }
-            if (c + r) / f < 0.95 * total {
-                done = false;
-                d[i] *= f;
-                // D^-1 A D with d_i *= f: row i / f, column i * f.
-                for j in 0..n {
-                    m[i * n + j] /= f;
-                    m[j * n + i] *= f;
-                }
-            }
-        }
-        if done {
+        if balance_sweep(n, &mut m, |i, f| d[i] *= f) {
             break;
         }
     }
