@@ -136,8 +136,9 @@ struct Lp {
 
 /// The buffers a group's step writes before it reads them, shared by the
 /// groups of a lockstep: one group's step after another's finds them in
-/// the L1 cache (a set per group, 16 groups' buffers were half a
-/// megabyte, and each step missed the L1 cache about 900 times).
+/// the L1 cache. With a set per group, 16 Panda groups' sets were about
+/// 320 KiB, and each group's step missed the L1 cache about 900 times
+/// (docs/performance.md, session 12).
 struct Scratch {
     bufs: EvalBufs,
     /// The current stage's derivative, the weighted sum of the stages so
