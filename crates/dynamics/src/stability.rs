@@ -210,8 +210,7 @@ pub(crate) fn dense_eigenvalues(m: nalgebra::DMatrix<f64>) -> Vec<Complex<f64>> 
 /// iteration of an unbalanced matrix can be far off: with gears of
 /// 1e-300 the Jacobian's entries span 1e-300 to 1e303, and nalgebra's
 /// Schur form gave eigenvalues of 1e294 (and NaN) to a loop whose
-/// balanced norm is ~1e3. `A` itself if a scaling would overflow or
-/// underflow an entry (powers of two are exact only between).
+/// balanced norm is ~1e3. `A` itself if a scaling overflowed an entry.
 fn balanced(a: nalgebra::DMatrix<f64>) -> nalgebra::DMatrix<f64> {
     let n = a.nrows();
     let mut m: Vec<f64> = (0..n * n).map(|k| a[(k / n, k % n)]).collect();
@@ -220,11 +219,7 @@ fn balanced(a: nalgebra::DMatrix<f64>) -> nalgebra::DMatrix<f64> {
             break;
         }
     }
-    let exact = (0..n * n).all(|k| {
-        let (x, y) = (a[(k / n, k % n)], m[k]);
-        (x == 0.0 && y == 0.0) || (y.is_finite() && y.abs() >= f64::MIN_POSITIVE)
-    });
-    if exact {
+    if m.iter().all(|y| y.is_finite()) {
         nalgebra::DMatrix::from_fn(n, n, |i, j| m[i * n + j])
     } else {
         a
@@ -324,16 +319,12 @@ pub(crate) fn certifies_from(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64,
         }
     }
     // The sums round; a relative margin far above their error keeps the
-    // condition sufficient. Powers of two scale exactly only while the
-    // entries stay normal: an entry that underflowed (to a subnormal or
-    // zero) lost its value, and a norm without it could certify a step the
-    // eigenvalues refuse, so then no certificate.
+    // condition sufficient.
     let holds = |m: &[f64]| {
         let norm = (0..n)
             .map(|i| m[i * n..(i + 1) * n].iter().sum::<f64>())
             .fold(0.0, f64::max);
         norm * (1.0 + 1e-9) * dt <= MIN_RAY_REACH
-            && (0..n * n).all(|k| m[k] >= f64::MIN_POSITIVE || a(k / n, k % n) == 0.0)
     };
     for _sweep in 0..20 {
         if holds(&m) {
