@@ -322,6 +322,59 @@ pub(crate) fn lanewise<S: pulp::Simd>(
     }
 }
 
+/// `f` of the lanes of `ins`, on `simd`'s vectors (as [`lanewise`], for
+/// any number of inputs and outputs): one call per vector of lanes, so a
+/// loop over the joints with this body keeps vector types and LLVM's loop
+/// vectoriser leaves it alone (it had vectorised such loops across the
+/// joints, with a 4x4 transpose in and out of every four joints and a
+/// scalar remainder). Bits as the same operations on [`Lanes`].
+#[inline(always)]
+pub(crate) fn lanes_map<S: pulp::Simd, const N: usize, const M: usize>(
+    simd: S,
+    ins: [&Lanes; N],
+    f: impl Fn([S::f64s; N]) -> [S::f64s; M],
+) -> [Lanes; M] {
+    let mut out = [Lanes([0.0; LANES]); M];
+    let chunks = S::as_simd_f64s(&ins[0].0).0.len();
+    for c in 0..chunks {
+        let mut v = [simd.splat_f64s(0.0); N];
+        for (v, x) in v.iter_mut().zip(ins) {
+            *v = S::as_simd_f64s(&x.0).0[c];
+        }
+        let r = f(v);
+        for (o, r) in out.iter_mut().zip(r) {
+            S::as_mut_simd_f64s(&mut o.0).0[c] = r;
+        }
+    }
+    if !S::as_simd_f64s(&ins[0].0).1.is_empty() {
+        let mut v = [simd.splat_f64s(0.0); N];
+        for (v, x) in v.iter_mut().zip(ins) {
+            *v = simd.partial_load_f64s(S::as_simd_f64s(&x.0).1);
+        }
+        let r = f(v);
+        for (o, r) in out.iter_mut().zip(r) {
+            simd.partial_store_f64s(S::as_mut_simd_f64s(&mut o.0).1, r);
+        }
+    }
+    out
+}
+
+/// [`sgn`] on `simd`'s vectors (two selects: `0` for `0`, `-0` and NaN).
+#[inline(always)]
+pub(crate) fn sgn_v<S: pulp::Simd>(simd: S, x: S::f64s) -> S::f64s {
+    let z = simd.splat_f64s(0.0);
+    let neg = simd.select_f64s(simd.less_than_f64s(x, z), simd.splat_f64s(-1.0), z);
+    simd.select_f64s(simd.greater_than_f64s(x, z), simd.splat_f64s(1.0), neg)
+}
+
+/// [`clamp_sym`] on `simd`'s vectors (NaN stays NaN).
+#[inline(always)]
+pub(crate) fn clamp_sym_v<S: pulp::Simd>(simd: S, x: S::f64s, m: S::f64s) -> S::f64s {
+    let lo = simd.neg_f64s(m);
+    let upper = simd.select_f64s(simd.greater_than_f64s(x, m), m, x);
+    simd.select_f64s(simd.less_than_f64s(x, lo), lo, upper)
+}
+
 /// A [`Real`] made of `WIDTH` independent samples (lanes).
 pub trait Lane: Real {
     /// Samples per value (1 for `f64`), at most [`LANES`].

@@ -15,7 +15,7 @@
 //! the SCARA's `closed_loop::lockstep` does.
 
 use super::laws::{ArmLaw, Motors};
-use super::run::{beyond, runaway_bound, simulate_arm, ArmOutput, Nodes, Setup};
+use super::run::{runaway_bound, simulate_arm, ArmOutput, Nodes, Setup};
 use super::scenario::ArmScenario;
 use crate::closed_loop::{SimOptions, Status};
 use crate::controllers::ControllerSpec;
@@ -23,11 +23,16 @@ use crate::error::{Error, Result};
 use crate::integrator::STAGES;
 use crate::measurement::Mode;
 use crate::multibody::tree::{aba, Kinematics, RigidInertia, TreeWork};
-use crate::real::{add_scaled, add_scaled_to, Lane, Lanes, Real, LANES};
+use crate::real::{add_scaled, add_scaled_to, clamp_sym_v, lanes_map, sgn_v, Lane, Lanes, Real, LANES};
 use crate::simd::Arch;
 
 /// Steps between two polls of the interrupt callback.
 const INTERRUPT_EVERY: usize = 1024;
+
+/// Steps per block of the lockstep: the block's signals are computed
+/// first, then each group steps the whole block. It divides
+/// [`INTERRUPT_EVERY`].
+const BLOCK: usize = 8;
 
 /// The runs of `scs` under `controller`, one result per sample, each equal
 /// to `simulate_arm(sc, controller, opts)` bit for bit: consecutive
@@ -151,7 +156,6 @@ struct Scratch {
 /// [`Lp::eval`]'s buffers.
 struct EvalBufs {
     ws: TreeWork<Lanes>,
-    u: Vec<Lanes>,
     u_app: Vec<Lanes>,
     qdd: Vec<Lanes>,
     tau: Vec<Lanes>,
@@ -164,7 +168,6 @@ impl Scratch {
         Self {
             bufs: EvalBufs {
                 ws: TreeWork::new(n),
-                u: z(n),
                 u_app: z(n),
                 qdd: z(n),
                 tau: z(n),
@@ -207,8 +210,7 @@ impl Lp {
         let (diae, drest) = drest.split_at_mut(n);
         let (disv, dxc) = drest.split_at_mut(n);
         let dxc = &mut dxc[..n];
-        let (u, u_app, qdd, tau) = (
-            &mut scratch.u[..n],
+        let (u_app, qdd, tau) = (
             &mut scratch.u_app[..n],
             &mut scratch.qdd[..n],
             &mut scratch.tau[..n],
@@ -219,14 +221,33 @@ impl Lp {
         let [rq, rqd, rqdd] = r;
         let (rq, rqd, rqdd, tau_d) = (&rq[..n], &rqd[..n], &rqdd[..n], &tau_d[..n]);
         dq.copy_from_slice(qd);
+        // (Each loop body on `simd`'s vectors, `lanes_map`: written on
+        // `Lanes`, these loops were vectorised across the joints.)
+        let add = |a, b| simd.add_f64s(a, b);
+        let sub = |a, b| simd.sub_f64s(a, b);
+        let mul = |a, b| simd.mul_f64s(a, b);
+        // The applied voltage, the torque (friction, rotor damping, the
+        // disturbance) and the ISV integrand.
         for i in 0..n {
-            u_app[i] = u_f[i].clamp_sym(u_max[i]);
+            let ins = [
+                &u_f[i],
+                &u_max[i],
+                &viscous[i],
+                &coulomb[i],
+                &qd[i],
+                &tpv[i],
+                &damping[i],
+                &tau_d[i],
+            ];
+            [u_app[i], tau[i], disv[i]] =
+                lanes_map(simd, ins, |[u_f, u_max, vis, cou, qd, tpv, damping, tau_d]| {
+                    let u_app = clamp_sym_v(simd, u_f, u_max);
+                    let fric = add(mul(vis, qd), mul(cou, sgn_v(simd, qd)));
+                    let tau = sub(sub(sub(mul(tpv, u_app), fric), mul(damping, qd)), tau_d);
+                    [u_app, tau, mul(u_app, u_app)]
+                });
         }
-        // acceleration: friction, the torque, ABA with the rotors.
-        for i in 0..n {
-            let fric = viscous[i] * qd[i] + coulomb[i] * qd[i].sgn();
-            tau[i] = tpv[i] * u_app[i] - fric - damping[i] * qd[i] - tau_d[i];
-        }
+        // acceleration: ABA with the rotors.
         aba(
             simd,
             &self.kin,
@@ -238,25 +259,29 @@ impl Lp {
             Some(inertia),
             qdd,
         );
-        // The law (eqs 25-28).
+        dqd.copy_from_slice(qdd);
+        // The law (eqs 25-28) and the filter (eq 13).
         let g = &self.gains;
         let (kp, kd1, kd2, k, ki) = (&g.kp[..n], &g.kd1[..n], &g.kd2[..n], &g.k[..n], &g.ki[..n]);
         let (a1, a2, gamma) = (&g.a1[..n], &g.a2[..n], &g.gamma[..n]);
         for i in 0..n {
-            let e = rq[i] - q[i];
-            let de = rqd[i] - qd[i];
-            let dde = rqdd[i] - qdd[i];
-            let s = a1[i] * e + a2[i] * de + dde;
-            u[i] = kp[i] * e + kd1[i] * de + kd2[i] * dde + ki[i] * xc[i] + k[i] * s.sgn();
-            dxc[i] = s;
-            diae[i] = e.abs();
-        }
-        for i in 0..n {
-            du_f[i] = gamma[i] * (u[i] - u_f[i]); // eq 13
-        }
-        dqd.copy_from_slice(qdd);
-        for i in 0..n {
-            disv[i] = u_app[i] * u_app[i];
+            let ins = [
+                &rq[i], &q[i], &rqd[i], &qd[i], &rqdd[i], &qdd[i], &a1[i], &a2[i], &kp[i], &kd1[i], &kd2[i],
+                &ki[i], &xc[i], &k[i], &gamma[i], &u_f[i],
+            ];
+            [dxc[i], diae[i], du_f[i]] = lanes_map(
+                simd,
+                ins,
+                |[rq, q, rqd, qd, rqdd, qdd, a1, a2, kp, kd1, kd2, ki, xc, k, gamma, u_f]| {
+                    let e = sub(rq, q);
+                    let de = sub(rqd, qd);
+                    let dde = sub(rqdd, qdd);
+                    let s = add(add(mul(a1, e), mul(a2, de)), dde);
+                    let pid = add(add(add(mul(kp, e), mul(kd1, de)), mul(kd2, dde)), mul(ki, xc));
+                    let u = add(pid, mul(k, sgn_v(simd, s)));
+                    [s, simd.abs_f64s(e), mul(gamma, sub(u, u_f))]
+                },
+            );
         }
     }
 }
@@ -308,13 +333,17 @@ impl LaneMetrics {
     /// test of `runaway`, in lanes, `limits` its [`runaway_bound`]s);
     /// returns whether one still runs.
     #[inline(always)]
-    fn check_runaway(&mut self, x: &[Lanes], limits: &[f64], step: usize) -> bool {
-        let mut bad = [false; LANES];
+    fn check_runaway<S: pulp::Simd>(&mut self, simd: S, x: &[Lanes], limits: &[f64], step: usize) -> bool {
+        // `beyond` is `!(|v| <= limit)`: the lanes still within every
+        // bound, as one vector mask (1 within, 0 beyond or NaN).
+        let mut within = Lanes::splat(1.0);
         for (v, &limit) in x.iter().zip(limits) {
-            for l in 0..LANES {
-                bad[l] |= beyond(v.0[l], limit);
-            }
+            [within] = lanes_map(simd, [&within, v], |[w, v]| {
+                let ok = simd.less_than_or_equal_f64s(simd.abs_f64s(v), simd.splat_f64s(limit));
+                [simd.select_f64s(ok, w, simd.splat_f64s(0.0))]
+            });
         }
+        let bad: [bool; LANES] = std::array::from_fn(|l| within.0[l] == 0.0);
         let mut live = false;
         for (l, d) in self.diverged.iter_mut().enumerate() {
             if d.is_none() {
@@ -329,18 +358,40 @@ impl LaneMetrics {
     }
 }
 
+/// One step's reference and disturbance at the three RK4 nodes, in lanes.
+struct Packed {
+    r: [[Vec<Lanes>; 3]; 3],
+    tau_d: [Vec<Lanes>; 3],
+}
+
+impl Packed {
+    fn new(n: usize) -> Self {
+        let z = || vec![Lanes::splat(0.0); n];
+        Self {
+            r: std::array::from_fn(|_| [z(), z(), z()]),
+            tau_d: [z(), z(), z()],
+        }
+    }
+
+    fn r(&self, node: usize) -> [&[Lanes]; 3] {
+        let [a, b, c] = &self.r[node];
+        [a, b, c]
+    }
+}
+
 /// The reference and disturbance at the three RK4 nodes, in lanes, for
-/// the groups of one signal class: the class's scenarios, one per lane
-/// (or one for every lane when the samples share their signals: then
-/// computed once for all the class's groups).
+/// the groups of one signal class and the steps of one block: the
+/// class's scenarios, one per lane (or one for every lane when the
+/// samples share their signals: then computed once for all the class's
+/// groups).
 struct LaneNodes<'a> {
     scs: Vec<&'a ArmScenario>,
     on_step: &'a [usize],
     n_steps: usize,
     active: Vec<bool>,
     per_lane: Vec<Nodes>,
-    r: [[Vec<Lanes>; 3]; 3],
-    tau_d: [Vec<Lanes>; 3],
+    /// The block's steps in order ([`BLOCK`] at most).
+    block: Vec<Packed>,
 }
 
 impl<'a> LaneNodes<'a> {
@@ -353,15 +404,13 @@ impl<'a> LaneNodes<'a> {
         } else {
             group.iter().map(|(sc, _)| *sc).collect()
         };
-        let z = || vec![Lanes::splat(0.0); n];
         Self {
             per_lane: scs.iter().map(|_| Nodes::new(n)).collect(),
             scs,
             on_step: &s0.on_step,
             n_steps: s0.n_steps,
             active: vec![false; s0.on_step.len()],
-            r: std::array::from_fn(|_| [z(), z(), z()]),
-            tau_d: [z(), z(), z()],
+            block: (0..BLOCK.min(s0.n_steps + 1)).map(|_| Packed::new(n)).collect(),
         }
     }
 
@@ -377,10 +426,19 @@ impl<'a> LaneNodes<'a> {
             && s0.n_steps == self.n_steps
     }
 
-    /// Step `step`'s nodes, as a lone run's: node 0 filled at step 0,
-    /// advanced after; nodes 1 and 2 filled; then in lanes. At
-    /// `step == n_steps` only node 0 (the final boundary).
-    fn step(&mut self, step: usize, dt: f64) {
+    /// The nodes of the block's steps `steps` (those up to `n_steps`),
+    /// in order: each step's as [`LaneNodes::step`].
+    fn fill_block(&mut self, steps: std::ops::Range<usize>, dt: f64) {
+        let last = self.n_steps;
+        for (slot, step) in steps.filter(|&s| s <= last).enumerate() {
+            self.step(step, dt, slot);
+        }
+    }
+
+    /// Step `step`'s nodes into the block's `slot`, as a lone run's: node
+    /// 0 filled at step 0, advanced after; nodes 1 and 2 filled; then in
+    /// lanes. At `step == n_steps` only node 0 (the final boundary).
+    fn step(&mut self, step: usize, dt: f64, slot: usize) {
         for (a, &s) in self.active.iter_mut().zip(self.on_step) {
             *a = step >= s;
         }
@@ -400,15 +458,16 @@ impl<'a> LaneNodes<'a> {
             nodes.fill(sc, 1, t + 0.5 * dt, active);
             nodes.fill(sc, 2, (step + 1) as f64 * dt, active);
         }
-        self.pack(if last { 1 } else { 3 });
+        self.pack(if last { 1 } else { 3 }, slot);
     }
 
-    /// Nodes `0..count` in lanes.
-    fn pack(&mut self, count: usize) {
+    /// Nodes `0..count` in lanes, into the block's `slot`.
+    fn pack(&mut self, count: usize, slot: usize) {
         let len = self.per_lane.len();
+        let out = &mut self.block[slot];
         for node in 0..count {
             for row in 0..3 {
-                for (j, o) in self.r[node][row].iter_mut().enumerate() {
+                for (j, o) in out.r[node][row].iter_mut().enumerate() {
                     *o = if len == 1 {
                         Lanes::splat(self.per_lane[0].r[node][row][j])
                     } else {
@@ -416,7 +475,7 @@ impl<'a> LaneNodes<'a> {
                     };
                 }
             }
-            for (j, o) in self.tau_d[node].iter_mut().enumerate() {
+            for (j, o) in out.tau_d[node].iter_mut().enumerate() {
                 *o = if len == 1 {
                     Lanes::splat(self.per_lane[0].tau_d[node][j])
                 } else {
@@ -424,11 +483,6 @@ impl<'a> LaneNodes<'a> {
                 };
             }
         }
-    }
-
-    fn r(&self, node: usize) -> [&[Lanes]; 3] {
-        let [a, b, c] = &self.r[node];
-        [a, b, c]
     }
 }
 
@@ -549,7 +603,7 @@ impl<'a> Group<'a> {
     /// Step `step` with its `nodes` (`step == n_steps`: only the boundary
     /// at `t_final`, its metrics); then `live` says whether a lane still
     /// runs.
-    fn step(&mut self, step: usize, nodes: &LaneNodes<'_>, scratch: &mut Scratch) {
+    fn step(&mut self, step: usize, nodes: &Packed, scratch: &mut Scratch) {
         let s0 = self.s0;
         let last = step == s0.n_steps;
         while self.phase + 1 < s0.phases.len() && s0.phases[self.phase + 1].0 <= step {
@@ -576,7 +630,7 @@ impl<'a> Group<'a> {
     /// steps inlined them once per stage and multiplied the crate's build
     /// time).
     #[inline(never)]
-    fn stage(&mut self, s: usize, nodes: &LaneNodes<'_>, scratch: &mut Scratch) {
+    fn stage(&mut self, s: usize, nodes: &Packed, scratch: &mut Scratch) {
         self.arch.dispatch(Stage {
             group: self,
             nodes,
@@ -590,7 +644,7 @@ impl<'a> Group<'a> {
     // Always inlined, into `Stage::with_simd`, so that it is compiled for
     // each instruction set (`crate::simd`).
     #[inline(always)]
-    fn stage_body<S: pulp::Simd>(&mut self, simd: S, nodes: &LaneNodes<'_>, scratch: &mut Scratch, s: usize) {
+    fn stage_body<S: pulp::Simd>(&mut self, simd: S, nodes: &Packed, scratch: &mut Scratch, s: usize) {
         let (node, c, w) = STAGES[s];
         let plant = &self.plants[self.phase];
         let len = self.x.len();
@@ -615,7 +669,7 @@ impl<'a> Group<'a> {
         }
         if s + 1 == STAGES.len() {
             add_scaled_to(simd, &mut self.x, self.dt / 6.0, sum);
-            self.live = self.metrics.check_runaway(&self.x, &self.limits, self.step);
+            self.live = self.metrics.check_runaway(simd, &self.x, &self.limits, self.step);
         }
     }
 
@@ -659,14 +713,14 @@ impl<'a> Group<'a> {
 
 /// One RK4 stage of a [`Group`], as the operation that [`Arch::dispatch`]
 /// compiles for each instruction set.
-struct Stage<'b, 'a, 'n> {
+struct Stage<'b, 'a> {
     group: &'b mut Group<'a>,
-    nodes: &'b LaneNodes<'n>,
+    nodes: &'b Packed,
     scratch: &'b mut Scratch,
     s: usize,
 }
 
-impl pulp::WithSimd for Stage<'_, '_, '_> {
+impl pulp::WithSimd for Stage<'_, '_> {
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) {
@@ -696,8 +750,10 @@ fn run_lockstep(groups: &[Vec<(&ArmScenario, &Setup)>], opts: &SimOptions) -> Ve
     // (Sized for the most joints: the groups may differ in their robots.)
     let mut scratch = Scratch::new(groups.iter().map(|g| g[0].0.dof()).max().unwrap_or(0));
     let mut needed = vec![false; classes.len()];
-    for step in 0..=steps {
-        if step % INTERRUPT_EVERY == 0 && step < steps {
+    let mut start = 0;
+    while start <= steps {
+        let end = (start + BLOCK).min(steps + 1);
+        if start % INTERRUPT_EVERY == 0 && start < steps {
             if let Some(stop) = opts.interrupt {
                 if stop() {
                     return groups
@@ -708,18 +764,28 @@ fn run_lockstep(groups: &[Vec<(&ArmScenario, &Setup)>], opts: &SimOptions) -> Ve
             }
         }
         needed.fill(false);
-        for g in runs.iter().filter(|g| g.live && step <= g.s0.n_steps) {
+        for g in runs.iter().filter(|g| g.live && start <= g.s0.n_steps) {
             needed[g.class] = true;
         }
         if !needed.contains(&true) {
             break;
         }
         for (c, _) in classes.iter_mut().zip(&needed).filter(|(_, &need)| need) {
-            c.step(step, opts.dt);
+            c.fill_block(start..end, opts.dt);
         }
-        for g in runs.iter_mut().filter(|g| g.live && step <= g.s0.n_steps) {
-            g.step(step, &classes[g.class], &mut scratch);
+        // Each group through the whole block before the next: its state,
+        // plant and gains stay in L1 for the block's steps (the groups
+        // are independent, so the order does not change a bit).
+        for g in runs.iter_mut() {
+            let block = &classes[g.class].block;
+            for (step, nodes) in (start..end).zip(block) {
+                if !g.live || step > g.s0.n_steps {
+                    break;
+                }
+                g.step(step, nodes, &mut scratch);
+            }
         }
+        start = end;
     }
     runs.into_iter()
         .zip(groups)
