@@ -765,20 +765,18 @@ fn articulated_mul<T: Real>(i: &Articulated<T>, m: &V6<T>) -> V6<T> {
     ]
 }
 
-/// `R0 Rj(q)` and the translation of a joint at `q`, into `rot`, `trans`.
+/// `R0 Rj(q)` and the translation of a joint at `q`, into `rot`, `trans`
+/// (a revolute joint's from its `[sin q, cos q]` in `sc`).
 #[inline(always)]
-fn joint_pose<T: Real>(axis: &Axis, j: &JointKin, q: T, rot: &mut M3<T>, trans: &mut V3<T>, sc: &mut [T; 2]) {
+fn joint_pose<T: Real>(axis: &Axis, j: &JointKin, q: T, rot: &mut M3<T>, trans: &mut V3<T>, sc: &[T; 2]) {
     let r0: M3<T> = build(|e| T::splat(j.rot[e]));
     let p0: V3<T> = build(|e| T::splat(j.trans[e]));
     match *axis {
         Axis::RevUnit(_) if Frame::<T>::factored(axis, &j.rot0) => {
-            let (s, c) = q.sin_cos();
-            *sc = [s, c];
             *trans = p0;
         }
         Axis::RevUnit(axis) => {
-            let (s, c) = q.sin_cos();
-            *sc = [s, c];
+            let [s, c] = *sc;
             // The two columns of R0 the rotation mixes: (a, b) -> (a c + b s,
             // b c - a s), the third kept.
             let (ia, ib) = ((axis + 1) % 3, (axis + 2) % 3);
@@ -792,7 +790,7 @@ fn joint_pose<T: Real>(axis: &Axis, j: &JointKin, q: T, rot: &mut M3<T>, trans: 
         }
         Axis::Rev(a) => {
             // Rodrigues: Rj = I + s [a] + (1 - c) [a]^2.
-            let (s, c) = q.sin_cos();
+            let [s, c] = *sc;
             let omc = k::<T>(1.0) - c;
             let ax: V3<T> = build(|e| T::splat(a[e]));
             let mut rj = [k::<T>(0.0); 9];
@@ -1079,12 +1077,21 @@ fn forward_pass<T: Real>(args: &mut Aba<'_, T>) {
     let joints = &args.kin.joints[..n];
     let (bodies, q, qd) = (&args.bodies[..n], &args.q[..n], &args.qd[..n]);
     let w = &mut args.ws.j[..n];
+    // The revolute joints' sines and cosines first, in a loop of their
+    // own: they depend on `q` alone, and the recursion below waits on
+    // none of them.
+    for ((wi, j), &q) in w.iter_mut().zip(joints).zip(q) {
+        if matches!(j.axis, Axis::RevUnit(_) | Axis::Rev(_)) {
+            let (s, c) = q.sin_cos();
+            wi.sc = [s, c];
+        }
+    }
     for i in 0..n {
         let j = &joints[i];
         by_axis!(j.axis, |ax| {
             let vp = j.parent.map(|pi| w[pi].v);
             let wi = &mut w[i];
-            joint_pose(&ax, j, q[i], &mut wi.rot, &mut wi.trans, &mut wi.sc);
+            joint_pose(&ax, j, q[i], &mut wi.rot, &mut wi.trans, &wi.sc);
             let vj = s_times(&ax, qd[i]);
             let v = match vp {
                 Some(vp) => {
