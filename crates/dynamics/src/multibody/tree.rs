@@ -80,6 +80,12 @@ pub(crate) struct JointKin {
     at_origin: bool,
     /// The structure of `R0`.
     rot0: Rot0,
+    /// No joint has this one's body as its parent.
+    leaf: bool,
+    /// The last of its parent's children (the first that [`aba`]'s
+    /// backward pass reaches): it starts the parent's articulated inertia
+    /// from the parent's body.
+    first_child: bool,
 }
 
 /// The constant rotation `R0` of a joint's placement.
@@ -136,6 +142,8 @@ impl JointKin {
             trans: [j.origin.trans[0], j.origin.trans[1], j.origin.trans[2]],
             at_origin: j.kind == JointKind::Revolute && j.origin.trans.iter().all(|&x| x == 0.0),
             rot0: Rot0::of(&rot),
+            leaf: true,
+            first_child: false,
         }
     }
 }
@@ -167,6 +175,12 @@ impl Kinematics {
     pub(crate) fn refill(&mut self, model: &Model) {
         self.joints.clear();
         self.joints.extend(model.joints.iter().map(JointKin::of));
+        for i in 0..self.joints.len() {
+            if let Some(p) = self.joints[i].parent {
+                self.joints[p].leaf = false;
+                self.joints[i].first_child = !self.joints[i + 1..].iter().any(|j| j.parent == Some(p));
+            }
+        }
         let g = &model.gravity;
         self.gravity = [g[0], g[1], g[2]];
     }
@@ -737,6 +751,18 @@ fn add_articulated_to_parent<T: Real>(
     }
 }
 
+/// The articulated form of a rigid inertia.
+#[inline(always)]
+fn articulated_of<T: Real>(b: &RigidInertia<T>) -> Articulated<T> {
+    let z = k::<T>(0.0);
+    let h = &b.h;
+    Articulated {
+        a: b.ibar,
+        b: [z, -h[2], h[1], h[2], z, -h[0], -h[1], h[0], z],
+        c: [b.mass, z, z, b.mass, z, b.mass],
+    }
+}
+
 /// `to = ` the articulated form of a rigid inertia (in place: no temporary).
 #[inline(always)]
 fn set_articulated<T: Real>(to: &mut Articulated<T>, b: &RigidInertia<T>) {
@@ -1102,7 +1128,11 @@ fn forward_pass<T: Real>(args: &mut Aba<'_, T>) {
                 None => vj,
             };
             wi.c = cross_s(&ax, &v, qd[i]);
-            set_articulated(&mut wi.ia, &bodies[i]);
+            // (A parent's is set by its first child, `BackwardJoint`: in
+            // the pass that adds to it, and not stored twice.)
+            if j.leaf {
+                set_articulated(&mut wi.ia, &bodies[i]);
+            }
             wi.pa = bias_force(&bodies[i], &v);
             wi.v = v;
         });
@@ -1120,20 +1150,27 @@ fn backward_pass<S: pulp::Simd, T: Real>(simd: S, args: &mut Aba<'_, T>) {
     macro_rules! per_r0 {
         ($args:expr, $i:expr, $k:literal) => {
             match $args.kin.joints[$i].rot0 {
-                Rot0::Identity => outlined(simd, BackwardJoint::<_, $k, 0>($args, $i)),
-                Rot0::Quarter(0, _) => outlined(simd, BackwardJoint::<_, $k, 1>($args, $i)),
-                Rot0::Quarter(1, _) => outlined(simd, BackwardJoint::<_, $k, 2>($args, $i)),
-                Rot0::Quarter(_, _) => outlined(simd, BackwardJoint::<_, $k, 3>($args, $i)),
-                _ => outlined(simd, BackwardJoint::<_, $k, 4>($args, $i)),
+                Rot0::Identity => outlined(simd, BackwardJoint::<_, $k, 0, true>($args, $i)),
+                Rot0::Quarter(0, _) => outlined(simd, BackwardJoint::<_, $k, 1, true>($args, $i)),
+                Rot0::Quarter(1, _) => outlined(simd, BackwardJoint::<_, $k, 2, true>($args, $i)),
+                Rot0::Quarter(_, _) => outlined(simd, BackwardJoint::<_, $k, 3, true>($args, $i)),
+                _ => outlined(simd, BackwardJoint::<_, $k, 4, true>($args, $i)),
             }
         };
     }
     for i in (0..args.kin.dof()).rev() {
-        match args.kin.joints[i].axis {
+        let j = &args.kin.joints[i];
+        // (A later child of a branch, one that adds to its parent's
+        // articulated inertia, takes the general function.)
+        if j.parent.is_some() && !j.first_child {
+            outlined(simd, BackwardJoint::<_, 3, 4, false>(args, i));
+            continue;
+        }
+        match j.axis {
             Axis::RevUnit(0) => per_r0!(args, i, 0),
             Axis::RevUnit(1) => per_r0!(args, i, 1),
             Axis::RevUnit(2) => per_r0!(args, i, 2),
-            _ => outlined(simd, BackwardJoint::<_, 3, 4>(args, i)),
+            _ => outlined(simd, BackwardJoint::<_, 3, 4, true>(args, i)),
         }
     }
 }
@@ -1144,9 +1181,11 @@ fn backward_pass<S: pulp::Simd, T: Real>(simd: S, args: &mut Aba<'_, T>) {
 /// (`R = 4`). Both known when the function is compiled, its code is one
 /// straight line: a branch on `R0` inside it (a jump table) made LLVM
 /// spill the articulated inertia across it.
-struct BackwardJoint<'b, 'a, T, const K: usize, const R: usize>(&'b mut Aba<'a, T>, usize);
+struct BackwardJoint<'b, 'a, T, const K: usize, const R: usize, const FIRST: bool>(&'b mut Aba<'a, T>, usize);
 
-impl<T: Real, const K: usize, const R: usize> pulp::WithSimd for BackwardJoint<'_, '_, T, K, R> {
+impl<T: Real, const K: usize, const R: usize, const FIRST: bool> pulp::WithSimd
+    for BackwardJoint<'_, '_, T, K, R, FIRST>
+{
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
@@ -1184,7 +1223,16 @@ impl<T: Real, const K: usize, const R: usize> pulp::WithSimd for BackwardJoint<'
             let (r, p) = (&w.rot, &w.trans);
             let rotated = rotate_articulated(&ax, j, r, &w.sc, ia);
             let parent = &mut head[pi];
-            add_articulated_to_parent(p, j.at_origin, &rotated, &mut parent.ia);
+            if FIRST {
+                // The parent's `I^A` from its body plus this child's share,
+                // stored once: the same sum as set in the forward pass and
+                // added to.
+                let mut ia = articulated_of(&args.bodies[pi]);
+                add_articulated_to_parent(p, j.at_origin, &rotated, &mut ia);
+                parent.ia = ia;
+            } else {
+                add_articulated_to_parent(p, j.at_origin, &rotated, &mut parent.ia);
+            }
             let fp = force_to_parent(&Frame::new(ax, j, r, &w.sc), p, j.at_origin, &pa);
             for e in 0..6 {
                 parent.pa[e] = parent.pa[e] + fp[e];
