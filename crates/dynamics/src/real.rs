@@ -505,6 +505,56 @@ mod tests {
     /// `mul_add` rounds once: `(1 + e)(1 - e) - 1 = -e^2` exactly with
     /// `e = 2^-30`, where the product rounded first gives 0.
     #[test]
+    fn vector_selects_are_the_scalar_functions() {
+        // `sgn_v` and `clamp_sym_v` through `lanes_map` on every level
+        // this CPU runs, bit for bit against `sgn` and `clamp_sym` (NaN,
+        // signed zeros and infinities among the values).
+        struct Check;
+        impl pulp::WithSimd for Check {
+            type Output = ();
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, simd: S) {
+                let xs = [
+                    0.0,
+                    -0.0,
+                    1.5,
+                    -1.5,
+                    3.0,
+                    -7.0,
+                    f64::NAN,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    2.0,
+                    -2.0,
+                    1e-300,
+                ];
+                for m in [0.0, 2.0, f64::INFINITY] {
+                    for w in xs.chunks(LANES) {
+                        let x = Lanes::from_fn(|l| w[l % w.len()]);
+                        let [s, c] = lanes_map(simd, [&x, &Lanes::splat(m)], |[x, m]| {
+                            [sgn_v(simd, x), clamp_sym_v(simd, x, m)]
+                        });
+                        for l in 0..LANES {
+                            assert_eq!(s.0[l].to_bits(), sgn(x.0[l]).to_bits(), "sgn {}", x.0[l]);
+                            assert_eq!(
+                                c.0[l].to_bits(),
+                                clamp_sym(x.0[l], m).to_bits(),
+                                "x {} m {m}",
+                                x.0[l]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        for level in [crate::simd::Level::Baseline, crate::simd::Level::V3] {
+            if let Some(arch) = crate::simd::Arch::of(level) {
+                arch.dispatch(Check);
+            }
+        }
+    }
+
+    #[test]
     fn mul_add_is_fused() {
         let e = 2f64.powi(-30);
         let (x, y) = (1.0 + e, 1.0 - e);
