@@ -148,7 +148,9 @@ fn models(rng: &mut Rng) -> Vec<Model> {
         library::puma560().unwrap(),
         library::planar_2r().unwrap(),
     ];
-    for n in [1, 4, 9] {
+    // (The 14-link tree has a body with two moving children: the backward
+    // pass's general function for a later child, `branch_flags_...`.)
+    for n in [1, 4, 9, 14] {
         out.push(random_tree(rng, n).build(&[]).unwrap());
     }
     out
@@ -242,6 +244,38 @@ fn coriolis_is_christoffel_and_property_2_holds() {
             assert!((h - cq).abs().max() < 1e-11 * scale, "{}: C qd", model.name);
         }
     }
+}
+
+/// The backward pass's flags against their definitions: a leaf is no
+/// joint's parent; a first child has no later sibling (the first child the
+/// backward pass reaches, which starts its parent's `I^A`). The random
+/// trees hold later siblings, so `aba_equals_crba_solve_of_rnea` runs both
+/// kinds of backward step.
+#[test]
+fn branch_flags_follow_their_definitions() {
+    let mut rng = Rng(3);
+    let mut later_siblings = 0;
+    for model in models(&mut rng) {
+        let parents: Vec<Option<usize>> = model.joints.iter().map(|j| j.parent).collect();
+        let flags = super::tree::Kinematics::of(&model).branch_flags();
+        for (i, &(leaf, first)) in flags.iter().enumerate() {
+            assert_eq!(
+                leaf,
+                !parents.contains(&Some(i)),
+                "{}: joint {i} leaf",
+                model.name
+            );
+            let later = parents[i].is_some_and(|p| parents[i + 1..].contains(&Some(p)));
+            assert_eq!(
+                first,
+                parents[i].is_some() && !later,
+                "{}: joint {i} first child",
+                model.name
+            );
+            later_siblings += usize::from(later);
+        }
+    }
+    assert!(later_siblings > 0, "no random tree has a later sibling");
 }
 
 #[test]

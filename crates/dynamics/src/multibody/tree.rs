@@ -175,10 +175,12 @@ impl Kinematics {
     pub(crate) fn refill(&mut self, model: &Model) {
         self.joints.clear();
         self.joints.extend(model.joints.iter().map(JointKin::of));
-        for i in 0..self.joints.len() {
+        // Children come after their parent, so from the last joint back a
+        // parent still marked a leaf has met none of its later children.
+        for i in (0..self.joints.len()).rev() {
             if let Some(p) = self.joints[i].parent {
+                self.joints[i].first_child = self.joints[p].leaf;
                 self.joints[p].leaf = false;
-                self.joints[i].first_child = !self.joints[i + 1..].iter().any(|j| j.parent == Some(p));
             }
         }
         let g = &model.gravity;
@@ -188,6 +190,12 @@ impl Kinematics {
     /// The number of joints.
     pub(crate) fn dof(&self) -> usize {
         self.joints.len()
+    }
+
+    /// Each joint's `(leaf, first_child)`.
+    #[cfg(test)]
+    pub(crate) fn branch_flags(&self) -> Vec<(bool, bool)> {
+        self.joints.iter().map(|j| (j.leaf, j.first_child)).collect()
     }
 }
 
