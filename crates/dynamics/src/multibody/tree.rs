@@ -771,7 +771,9 @@ fn articulated_of<T: Real>(b: &RigidInertia<T>) -> Articulated<T> {
     }
 }
 
-/// `to = ` the articulated form of a rigid inertia (in place: no temporary).
+/// `to = ` the articulated form of a rigid inertia, [`articulated_of`] in
+/// place (`*to = articulated_of(b)` went through a temporary: 115 more
+/// instructions per Panda sample-step).
 #[inline(always)]
 fn set_articulated<T: Real>(to: &mut Articulated<T>, b: &RigidInertia<T>) {
     let z = k::<T>(0.0);
