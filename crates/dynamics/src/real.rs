@@ -440,23 +440,29 @@ pub fn zip3<T: Real>(a: [T; 3], b: [T; 3], f: impl Fn(T, T) -> T) -> [T; 3] {
 mod tests {
     use super::*;
 
+    /// The switching functions' edge cases: signed zeros, NaN, infinities,
+    /// the clamps' bounds (`m = 2`) and a value near zero.
+    const EDGES: [f64; 12] = [
+        0.0,
+        -0.0,
+        1.5,
+        -1.5,
+        3.0,
+        -7.0,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        2.0,
+        -2.0,
+        1e-300,
+    ];
+
     /// The switching functions of eq 28 and Table 1, at their edges.
     /// `clamp_sym` (and `Lanes::clamp_sym`) is `f64::clamp(x, -m, m)` bit for bit, NaN,
     /// infinities and signed zeros included.
     #[test]
     fn clamp_sym_is_clamp() {
-        let xs = [
-            0.0,
-            -0.0,
-            1.5,
-            -1.5,
-            3.0,
-            -7.0,
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            2.0,
-        ];
+        let xs = EDGES;
         for m in [0.0, 2.0, f64::INFINITY] {
             for w in xs.chunks(LANES) {
                 let x = Lanes::from_fn(|l| w[l % w.len()]);
@@ -514,20 +520,7 @@ mod tests {
             type Output = ();
             #[inline(always)]
             fn with_simd<S: pulp::Simd>(self, simd: S) {
-                let xs = [
-                    0.0,
-                    -0.0,
-                    1.5,
-                    -1.5,
-                    3.0,
-                    -7.0,
-                    f64::NAN,
-                    f64::INFINITY,
-                    f64::NEG_INFINITY,
-                    2.0,
-                    -2.0,
-                    1e-300,
-                ];
+                let xs = EDGES;
                 for m in [0.0, 2.0, f64::INFINITY] {
                     for w in xs.chunks(LANES) {
                         let x = Lanes::from_fn(|l| w[l % w.len()]);
