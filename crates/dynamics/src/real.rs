@@ -156,11 +156,6 @@ impl Lanes {
         }
         Self(out)
     }
-    /// [`clamp_sym`] in every lane.
-    #[inline(always)]
-    pub fn clamp_sym(self, m: Self) -> Self {
-        self.zip(m, clamp_sym)
-    }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
         let mut out = self.0;
@@ -268,62 +263,35 @@ impl Real for Lanes {
 }
 
 /// `out[i] = a[i] + c b[i]` element by element (an RK4 sum), in `simd`'s
-/// vectors ([`lanewise`]).
+/// vectors ([`lanes_map`]).
 #[inline(always)]
 pub(crate) fn add_scaled<S: pulp::Simd>(simd: S, out: &mut [Lanes], a: &[Lanes], c: f64, b: &[Lanes]) {
-    let f = plus_scaled(simd, c);
+    let cv = simd.splat_f64s(c);
     for ((o, a), b) in out.iter_mut().zip(a).zip(b) {
-        lanewise(simd, o, a, b, &f);
+        [*o] = lanes_map(simd, [a, b], |[a, b]| [plus_scaled(simd, a, cv, b)]);
     }
 }
 
 /// `acc[i] = acc[i] + c b[i]` element by element, as [`add_scaled`].
 #[inline(always)]
 pub(crate) fn add_scaled_to<S: pulp::Simd>(simd: S, acc: &mut [Lanes], c: f64, b: &[Lanes]) {
-    let f = plus_scaled(simd, c);
-    for (o, b) in acc.iter_mut().zip(b) {
-        let a = *o;
-        lanewise(simd, o, &a, b, &f);
-    }
-}
-
-/// `(a, b) -> a + c b` on `simd`'s vectors (the operations of `a + c * b`
-/// on [`Lanes`]).
-#[inline(always)]
-fn plus_scaled<S: pulp::Simd>(simd: S, c: f64) -> impl Fn(S::f64s, S::f64s) -> S::f64s {
     let cv = simd.splat_f64s(c);
-    move |a, b| simd.add_f64s(a, simd.mul_f64s(cv, b))
+    for (o, b) in acc.iter_mut().zip(b) {
+        [*o] = lanes_map(simd, [&*o, b], |[a, b]| [plus_scaled(simd, a, cv, b)]);
+    }
 }
 
-/// `o = f(a, b)` on `simd`'s vectors of the lanes (one AVX2 register on
-/// x86-64-v3, four scalars on the baseline; a partial vector if wider).
-/// The same IEEE operations as [`Lanes`]' operators, so the same bits;
-/// but in a loop over a slice of `Lanes`, LLVM's loop vectoriser
-/// vectorised the scalar form across the elements instead, with a 4x4
-/// transpose in and out of every four (`vperm2f128`, `vunpck*`): vector
-/// operations in the loop body keep it out.
+/// `a + c b` on `simd`'s vectors: the operations of `a + c * b` on
+/// [`Lanes`] (a product, then a sum; no fused multiply-add), so the
+/// same bits.
 #[inline(always)]
-pub(crate) fn lanewise<S: pulp::Simd>(
-    simd: S,
-    o: &mut Lanes,
-    a: &Lanes,
-    b: &Lanes,
-    f: impl Fn(S::f64s, S::f64s) -> S::f64s,
-) {
-    let (oh, ot) = S::as_mut_simd_f64s(&mut o.0);
-    let (ah, at) = S::as_simd_f64s(&a.0);
-    let (bh, bt) = S::as_simd_f64s(&b.0);
-    for ((o, &a), &b) in oh.iter_mut().zip(ah).zip(bh) {
-        *o = f(a, b);
-    }
-    if !ot.is_empty() {
-        let r = f(simd.partial_load_f64s(at), simd.partial_load_f64s(bt));
-        simd.partial_store_f64s(ot, r);
-    }
+fn plus_scaled<S: pulp::Simd>(simd: S, a: S::f64s, c: S::f64s, b: S::f64s) -> S::f64s {
+    simd.add_f64s(a, simd.mul_f64s(c, b))
 }
 
-/// `f` of the lanes of `ins`, on `simd`'s vectors (as [`lanewise`], for
-/// any number of inputs and outputs): one call per vector of lanes, so a
+/// `f` of the lanes of `ins`, on `simd`'s vectors (one AVX2 register on
+/// x86-64-v3, four scalars on the baseline, a partial vector if wider), for
+/// any number of inputs and outputs: one call per vector of lanes, so a
 /// loop over the joints with this body keeps vector types and LLVM's loop
 /// vectoriser leaves it alone (it had vectorised such loops across the
 /// joints, with a 4x4 transpose in and out of every four joints and a
@@ -458,20 +426,14 @@ mod tests {
     ];
 
     /// The switching functions of eq 28 and Table 1, at their edges.
-    /// `clamp_sym` (and `Lanes::clamp_sym`) is `f64::clamp(x, -m, m)` bit for bit, NaN,
-    /// infinities and signed zeros included.
+    /// `clamp_sym` is `f64::clamp(x, -m, m)` bit for bit, NaN, infinities
+    /// and signed zeros included (its vector form: the test below).
     #[test]
     fn clamp_sym_is_clamp() {
-        let xs = EDGES;
         for m in [0.0, 2.0, f64::INFINITY] {
-            for w in xs.chunks(LANES) {
-                let x = Lanes::from_fn(|l| w[l % w.len()]);
-                let got = x.clamp_sym(Lanes::splat(m));
-                for l in 0..LANES {
-                    let want = x.0[l].clamp(-m, m).to_bits();
-                    assert_eq!(got.0[l].to_bits(), want, "x {} m {m}", x.0[l]);
-                    assert_eq!(clamp_sym(x.0[l], m).to_bits(), want, "x {} m {m}", x.0[l]);
-                }
+            for x in EDGES {
+                let want = x.clamp(-m, m).to_bits();
+                assert_eq!(clamp_sym(x, m).to_bits(), want, "x {x} m {m}");
             }
         }
     }
