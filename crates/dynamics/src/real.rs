@@ -353,6 +353,15 @@ pub trait Lane: Real {
     fn set_lane(&mut self, i: usize, v: f64);
     /// From one value per lane.
     fn from_lanes(f: impl FnMut(usize) -> f64) -> Self;
+    /// What [`Lane::sin_cos_with`] reads its constants from: a lane
+    /// group holds one and lends it to every stage
+    /// ([`crate::trig::TrigConsts`]).
+    type Trig: Copy + std::fmt::Debug;
+    /// The constants of [`crate::trig::sin_cos`].
+    fn trig() -> Self::Trig;
+    /// [`Real::sin_cos`] with its constants read from `t` (the same
+    /// bits).
+    fn sin_cos_with(self, t: &Self::Trig) -> (Self, Self);
 }
 
 impl Lane for f64 {
@@ -369,6 +378,14 @@ impl Lane for f64 {
     fn from_lanes(mut f: impl FnMut(usize) -> f64) -> Self {
         f(0)
     }
+    /// Nothing: a scalar's constants are operands already.
+    type Trig = ();
+    #[inline(always)]
+    fn trig() {}
+    #[inline(always)]
+    fn sin_cos_with(self, _t: &()) -> (Self, Self) {
+        Real::sin_cos(self)
+    }
 }
 
 impl Lane for Lanes {
@@ -384,6 +401,22 @@ impl Lane for Lanes {
     #[inline(always)]
     fn from_lanes(f: impl FnMut(usize) -> f64) -> Self {
         Self::from_fn(f)
+    }
+    type Trig = crate::trig::TrigConsts<Lanes>;
+    #[inline(always)]
+    fn trig() -> Self::Trig {
+        crate::trig::TrigConsts::splat()
+    }
+    /// The lane loop of [`Real::sin_cos`] with lane `i`'s constants from
+    /// `t`.
+    #[inline(always)]
+    fn sin_cos_with(self, t: &Self::Trig) -> (Self, Self) {
+        let mut s = [0.0; LANES];
+        let mut c = [0.0; LANES];
+        for i in 0..LANES {
+            (s[i], c[i]) = crate::trig::sin_cos_in_range_with(self.0[i], &t.lane(i));
+        }
+        self.std_sin_cos_beyond(crate::trig::REDUCTION_LIMIT, Self(s), Self(c))
     }
 }
 
@@ -465,6 +498,10 @@ mod tests {
             let (s, c) = Real::sin_cos(a);
             let (s0, c0) = Real::sin_cos(x);
             assert_eq!((s.0[i].to_bits(), c.0[i].to_bits()), (s0.to_bits(), c0.to_bits()));
+            // The lane kernel's form, its constants read from memory.
+            let (s, c) = a.sin_cos_with(&Lanes::trig());
+            assert_eq!((s.0[i].to_bits(), c.0[i].to_bits()), (s0.to_bits(), c0.to_bits()));
+            assert_eq!(x.sin_cos_with(&()), (s0, c0));
             assert_eq!(a.flip_sign_by(b).0[i].to_bits(), x.flip_sign_by(y).to_bits());
             assert_eq!(a.mul_add(b, a).0[i].to_bits(), Real::mul_add(x, y, x).to_bits());
         }

@@ -100,10 +100,74 @@ pub fn sin_cos<T: Real>(x: T) -> (T, T) {
 /// free, right for `|x| <= REDUCTION_LIMIT` only.
 #[inline(always)]
 pub(crate) fn sin_cos_in_range<T: Real>(x: T) -> (T, T) {
-    let k = T::splat;
+    sin_cos_in_range_with(x, &TrigConsts::splat())
+}
+
+/// The constants of [`sin_cos`]'s kernel as values of `T`. A lane group
+/// keeps them in memory beside its other per-group vectors and reads them
+/// through [`crate::real::Lane::sin_cos_with`]: the products and sums
+/// then take them as memory operands, where the splatted constants of
+/// [`sin_cos`] are each loaded into a register by a broadcast first (on
+/// x86-64-v3, 20 instructions per call). The values, and so the bits, are
+/// the same.
+#[derive(Debug, Clone, Copy)]
+pub struct TrigConsts<T> {
+    inv_pio2: T,
+    shifter: T,
+    /// `PIO2_1`, `PIO2_2`, `PIO2_3`, `PIO2_3T`.
+    pio2: [T; 4],
+    /// `S1..S6`.
+    s: [T; 6],
+    /// `C1..C6`.
+    c: [T; 6],
+    half: T,
+    one: T,
+}
+
+impl<T: Real> TrigConsts<T> {
+    /// The constants in every lane.
+    #[inline(always)]
+    pub fn splat() -> Self {
+        let k = T::splat;
+        Self {
+            inv_pio2: k(INV_PIO2),
+            shifter: k(SHIFTER),
+            pio2: [k(PIO2_1), k(PIO2_2), k(PIO2_3), k(PIO2_3T)],
+            s: [k(S1), k(S2), k(S3), k(S4), k(S5), k(S6)],
+            c: [k(C1), k(C2), k(C3), k(C4), k(C5), k(C6)],
+            half: k(0.5),
+            one: k(1.0),
+        }
+    }
+}
+
+impl TrigConsts<crate::real::Lanes> {
+    /// Lane `i`'s constants: in a loop over the lanes, loads the loop
+    /// vectoriser turns into vector loads.
+    #[inline(always)]
+    pub(crate) fn lane(&self, i: usize) -> TrigConsts<f64> {
+        let l = |v: &crate::real::Lanes| v.0[i];
+        TrigConsts {
+            inv_pio2: l(&self.inv_pio2),
+            shifter: l(&self.shifter),
+            pio2: self.pio2.each_ref().map(l),
+            s: self.s.each_ref().map(l),
+            c: self.c.each_ref().map(l),
+            half: l(&self.half),
+            one: l(&self.one),
+        }
+    }
+}
+
+/// [`sin_cos_in_range`] with its constants from `k` ([`TrigConsts`]).
+#[inline(always)]
+pub(crate) fn sin_cos_in_range_with<T: Real>(x: T, k: &TrigConsts<T>) -> (T, T) {
+    let [p1, p2, p3, p3t] = k.pio2;
+    let [s1, s2, s3, s4, s5, s6] = k.s;
+    let [c1, c2, c3, c4, c5, c6] = k.c;
     let a = x.abs();
-    let shifted = a * k(INV_PIO2) + k(SHIFTER);
-    let n = shifted - k(SHIFTER);
+    let shifted = a * k.inv_pio2 + k.shifter;
+    let n = shifted - k.shifter;
     // r = a - n (P1 + P2 + P3 + P3T) as y0 + y1. `n Pk` is exact (33-bit
     // pieces, n < 2^20) and `t1` too (it cancels). Each Fast2Sum is exact:
     // either the first operand is the larger, or both are below ~2^-20
@@ -112,23 +176,23 @@ pub(crate) fn sin_cos_in_range<T: Real>(x: T) -> (T, T) {
     // (fdlibm's argument for its second and third rounds). The tail is
     // below an ulp of r3 (|r| >= ~1e-19 for every double in range), so
     // the last sum is ordered too.
-    let t1 = a - n * k(PIO2_1);
-    let (r2, e2) = fast_two_sum(t1, -(n * k(PIO2_2)));
-    let (r3, e3) = fast_two_sum(r2, -(n * k(PIO2_3)));
-    let tail = (e2 - n * k(PIO2_3T)) + e3;
+    let t1 = a - n * p1;
+    let (r2, e2) = fast_two_sum(t1, -(n * p2));
+    let (r3, e3) = fast_two_sum(r2, -(n * p3));
+    let tail = (e2 - n * p3t) + e3;
     let (y0, y1) = fast_two_sum(r3, tail);
 
     let z = y0 * y0;
     let w = z * z;
     // sin (k_sin.c with the tail y1)
-    let r = k(S2) + z * (k(S3) + z * k(S4)) + z * w * (k(S5) + z * k(S6));
+    let r = s2 + z * (s3 + z * s4) + z * w * (s5 + z * s6);
     let v = z * y0;
-    let sin = y0 - ((z * (k(0.5) * y1 - v * r) - y1) - v * k(S1));
+    let sin = y0 - ((z * (k.half * y1 - v * r) - y1) - v * s1);
     // cos (k_cos.c)
-    let r = z * (k(C1) + z * (k(C2) + z * k(C3))) + w * w * (k(C4) + z * (k(C5) + z * k(C6)));
-    let hz = k(0.5) * z;
-    let w = k(1.0) - hz;
-    let cos = w + (((k(1.0) - w) - hz) + (z * r - y0 * y1));
+    let r = z * (c1 + z * (c2 + z * c3)) + w * w * (c4 + z * (c5 + z * c6));
+    let hz = k.half * z;
+    let w = k.one - hz;
+    let cos = w + (((k.one - w) - hz) + (z * r - y0 * y1));
 
     let (sin, cos) = shifted.quadrant(sin, cos);
     (sin.flip_sign_by(x), cos)
@@ -152,7 +216,7 @@ pub(crate) fn quadrant_lane(shifted: f64, s: f64, c: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::real::{Lanes, LANES};
+    use crate::real::{Lane, Lanes, LANES};
 
     /// SplitMix64: reproducible test points without a dependency.
     struct Rng(u64);
@@ -335,6 +399,7 @@ mod tests {
             REDUCTION_LIMIT,
             -1e4,
         ];
+        let table = Lanes::trig();
         for k in 0..200_000 {
             let x = Lanes::from_fn(|i| {
                 if k % 10 == 0 {
@@ -343,19 +408,22 @@ mod tests {
                     rng.uniform(-1.2e4, 1.2e4)
                 }
             });
-            let (s, c) = Real::sin_cos(x);
-            for i in 0..LANES {
-                let (s0, c0) = sin_cos(x.0[i]);
-                assert!(
-                    s.0[i].to_bits() == s0.to_bits() || (s.0[i].is_nan() && s0.is_nan()),
-                    "sin lane {i} of {:?}",
-                    x.0
-                );
-                assert!(
-                    c.0[i].to_bits() == c0.to_bits() || (c.0[i].is_nan() && c0.is_nan()),
-                    "cos lane {i} of {:?}",
-                    x.0
-                );
+            // Both lane forms: the splatted constants and the lane
+            // kernel's, read from memory (`Lane::sin_cos_with`).
+            for (s, c) in [Real::sin_cos(x), x.sin_cos_with(&table)] {
+                for i in 0..LANES {
+                    let (s0, c0) = sin_cos(x.0[i]);
+                    assert!(
+                        s.0[i].to_bits() == s0.to_bits() || (s.0[i].is_nan() && s0.is_nan()),
+                        "sin lane {i} of {:?}",
+                        x.0
+                    );
+                    assert!(
+                        c.0[i].to_bits() == c0.to_bits() || (c.0[i].is_nan() && c0.is_nan()),
+                        "cos lane {i} of {:?}",
+                        x.0
+                    );
+                }
             }
         }
     }

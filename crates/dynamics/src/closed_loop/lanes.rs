@@ -6,7 +6,7 @@
 //!
 //! It evaluates the same generic physics as a single run
 //! ([`PlantCoefficients::acceleration_at`], the laws' `law_of`:
-//! [`PidSmc::law_of`], [`Ctc::law_of`], [`Smc::law_of`],
+//! [`PidSmcGains::law_of`], [`Ctc::law_of`], [`Smc::law_of`],
 //! [`Iosmc::law_of`], which the general path's `Law::control` calls too)
 //! through the same RK4 ([`crate::integrator::rk4_step_stages`]), and its right-hand side is the
 //! ideal branch of `Loop::rhs` (filtered or direct, as the law's `lpf`
@@ -19,7 +19,7 @@ use super::phases::Phases;
 use super::run::Run;
 use super::types::{exceeds, State, RUNAWAY_Q, RUNAWAY_QD};
 use crate::controllers::model::NominalModel;
-use crate::controllers::{ControllerSpec, Ctc, CtrlState, Iosmc, PidSmc, Smc};
+use crate::controllers::{ControllerSpec, Ctc, CtrlState, Iosmc, PidSmcGains, Smc};
 use crate::integrator::{rk4_step_looped, rk4_step_stages, RkState, Stages};
 use crate::metrics::{BoundaryLanes, BoundaryMetrics};
 use crate::plant::PlantCoefficients;
@@ -161,11 +161,11 @@ fn splat3<T: Real>(v: V3) -> [T; 3] {
     [T::splat(v[0]), T::splat(v[1]), T::splat(v[2])]
 }
 
-impl<T: Lane> KernelLaw<T, 3> for PidSmc {
+impl<T: Lane> KernelLaw<T, 3> for PidSmcGains<T> {
     const UNROLL_RK4: bool = true;
     fn gather(runs: &[Run<'_>], lane_runs: &[usize]) -> Self {
         match runs[lane_runs[0]].controller {
-            ControllerSpec::PidSmc(c) => *c,
+            ControllerSpec::PidSmc(c) => PidSmcGains::splat(c),
             _ => unreachable!("the group was made for PID-SMC"),
         }
     }
@@ -289,7 +289,7 @@ pub(super) struct LaneEnd {
 
 /// Up to [`LANES`] runs of one lockstep group, stepped together, under
 /// the law `L` with `NC` controller states.
-pub(super) struct LaneGroup<T, L, const NC: usize> {
+pub(super) struct LaneGroup<T: Lane, L, const NC: usize> {
     /// Indices of the runs in the group's slice (padding lanes repeat the
     /// first and never end).
     runs: [usize; LANES],
@@ -312,6 +312,8 @@ pub(super) struct LaneGroup<T, L, const NC: usize> {
     n_steps: usize,
     /// The instruction set of the group's steps, chosen when it is made.
     arch: Arch,
+    /// `sin_cos`'s constants, read from here by every stage.
+    trig: T::Trig,
 }
 
 /// Whether two runs of the kernel of one lockstep group can share lanes:
@@ -402,8 +404,8 @@ pub(super) fn group(runs: &[Run<'_>], idx: &[usize]) -> Box<dyn GroupStep> {
     }
     let one = idx.len() == 1;
     match (runs[idx[0]].controller, one) {
-        (ControllerSpec::PidSmc(_), true) => make::<f64, PidSmc, 3>(runs, idx),
-        (ControllerSpec::PidSmc(_), false) => make::<Lanes, PidSmc, 3>(runs, idx),
+        (ControllerSpec::PidSmc(_), true) => make::<f64, PidSmcGains<f64>, 3>(runs, idx),
+        (ControllerSpec::PidSmc(_), false) => make::<Lanes, PidSmcGains<Lanes>, 3>(runs, idx),
         (ControllerSpec::Ctc(_), true) => make::<f64, WithModel<f64, Ctc>, 0>(runs, idx),
         (ControllerSpec::Ctc(_), false) => make::<Lanes, WithModel<Lanes, Ctc>, 0>(runs, idx),
         (ControllerSpec::Smc(_), true) => make::<f64, WithModel<f64, Smc>, 0>(runs, idx),
@@ -441,6 +443,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
             dt: first.dt,
             n_steps: first.n_steps,
             arch: Arch::active(),
+            trig: T::trig(),
         }
     }
 
@@ -464,6 +467,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
             amplifier,
             scale: self.scale,
             nodes,
+            trig: &self.trig,
         };
         let (x_next, (e, u_app)) = if L::UNROLL_RK4 && T::WIDTH > 1 {
             rk4_step_stages(&mut rhs, &self.x, self.dt)
@@ -507,13 +511,14 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
 /// [`kernel_rhs`] of a lane group at a step, as RK4's [`Stages`]: a type,
 /// not a closure, so that its `at` is always inlined (into the group's
 /// dispatched block, `StepBlock`).
-struct GroupRhs<'a, T, L, A> {
+struct GroupRhs<'a, T: Lane, L, A> {
     plant: &'a PlantCoefficients<T>,
     law: &'a L,
     gamma: Option<[T; 3]>,
     amplifier: A,
     scale: T,
     nodes: &'a Nodes,
+    trig: &'a T::Trig,
 }
 
 impl<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>
@@ -530,6 +535,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>
             x,
             &self.nodes.r[node],
             self.nodes.tau_d[node],
+            self.trig,
         )
     }
 }
@@ -549,11 +555,12 @@ fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>(
     x: &LaneState<T, NC>,
     r: &RefSample,
     tau_d: V3,
+    trig: &T::Trig,
 ) -> (LaneState<T, NC>, ([T; 3], [T; 3])) {
     let tau_d = zip3(splat3(tau_d), [scale; 3], |a, b| a * b);
     // One sin_cos(q2) per stage, shared by the plant and the model-based
     // laws (the general path evaluates it in both: the same bits).
-    let sc = x.q[1].sin_cos();
+    let sc = x.q[1].sin_cos_with(trig);
     let e = zip3(splat3(r.q), x.q, |a, b| a - b);
     let de = zip3(splat3(r.qd), x.qd, |a, b| a - b);
     let zero = [T::splat(0.0); 3];
@@ -656,8 +663,8 @@ pub(super) fn kernel_derivative(
             let xs = LaneState::<f64, NC>::gather(&[self.x]);
             let (p, gamma, r) = (self.plant, gamma.map(splat3), self.r);
             let d = match self.u_max {
-                None => kernel_rhs(p, law, gamma, Unlimited, self.scale, &xs, r, self.tau_d),
-                Some(m) => kernel_rhs(p, law, gamma, Limited(m), self.scale, &xs, r, self.tau_d),
+                None => kernel_rhs(p, law, gamma, Unlimited, self.scale, &xs, r, self.tau_d, &()),
+                Some(m) => kernel_rhs(p, law, gamma, Limited(m), self.scale, &xs, r, self.tau_d, &()),
             };
             d.0.lane(0)
         }
@@ -675,7 +682,7 @@ pub(super) fn kernel_derivative(
         tau_d,
     };
     Some(match controller {
-        ControllerSpec::PidSmc(c) => at.eval(c, Some(c.gamma.three().into())),
+        ControllerSpec::PidSmc(c) => at.eval(&PidSmcGains::splat(c), Some(c.gamma.three().into())),
         ControllerSpec::Ctc(c) => at.eval(&with(*c, model), c.filter.filter()),
         ControllerSpec::Smc(c) => at.eval(&with(*c, model), c.filter.filter()),
         ControllerSpec::Iosmc(c) => at.eval(&with(*c, model), c.filter.filter()),

@@ -54,15 +54,55 @@ impl Default for PidSmc {
 
 impl PidSmc {
     /// Eqs 25-28 on arrays of any [`Real`] (one run, or several samples in
-    /// lanes): `(u, S)` from `e`, `de`, `dde` and `int(S)`.
+    /// lanes): `(u, S)` from `e`, `de`, `dde` and `int(S)`
+    /// ([`PidSmcGains::law_of`] with these gains).
     #[inline(always)]
     pub fn law_of<T: Real>(&self, e: [T; 3], de: [T; 3], dde: [T; 3], int_s: [T; 3]) -> ([T; 3], [T; 3]) {
-        let g = T::splat;
-        let s: [T; 3] = build(|i| g(self.a1[i]) * e[i] + g(self.a2[i]) * de[i] + dde[i]); // eq 25
+        PidSmcGains::splat(self).law_of(e, de, dde, int_s)
+    }
+}
+
+/// The gains of a [`PidSmc`] as values of the step kernels' scalar `T`,
+/// made once per run or lane group: a lane group's gains are then vectors
+/// in memory, which the law's products read as operands, where gains
+/// splatted at each stage cost one broadcast per gain and stage (20 of a
+/// PID-SMC batch's 468 instructions per sample-step; docs/performance.md,
+/// session 14).
+#[derive(Debug, Clone, Copy)]
+pub struct PidSmcGains<T> {
+    kp: [T; 3],
+    kd1: [T; 3],
+    kd2: [T; 3],
+    k: [T; 3],
+    ki: [T; 3],
+    a1: [T; 3],
+    a2: [T; 3],
+}
+
+impl<T: Real> PidSmcGains<T> {
+    /// `c`'s gains in every lane.
+    #[inline(always)]
+    pub fn splat(c: &PidSmc) -> Self {
+        let g = |v: &Gains| build(|i| T::splat(v[i]));
+        Self {
+            kp: g(&c.kp),
+            kd1: g(&c.kd1),
+            kd2: g(&c.kd2),
+            k: g(&c.k),
+            ki: g(&c.ki),
+            a1: g(&c.a1),
+            a2: g(&c.a2),
+        }
+    }
+
+    /// Eqs 25-28: `(u, S)` from `e`, `de`, `dde` and `int(S)`.
+    #[inline(always)]
+    pub fn law_of(&self, e: [T; 3], de: [T; 3], dde: [T; 3], int_s: [T; 3]) -> ([T; 3], [T; 3]) {
+        let s: [T; 3] = build(|i| self.a1[i] * e[i] + self.a2[i] * de[i] + dde[i]); // eq 25
         let u = build(|i| {
-            g(self.kp[i]) * e[i] + g(self.kd1[i]) * de[i] + g(self.kd2[i]) * dde[i] // eq 27
-                + g(self.ki[i]) * int_s[i]
-                + g(self.k[i]) * s[i].sgn() // eq 28
+            self.kp[i] * e[i] + self.kd1[i] * de[i] + self.kd2[i] * dde[i] // eq 27
+                + self.ki[i] * int_s[i]
+                + self.k[i] * s[i].sgn() // eq 28
         });
         (u, s)
     }
