@@ -334,7 +334,7 @@ impl LaneMetrics {
     /// returns whether one still runs.
     #[inline(always)]
     fn check_runaway<S: pulp::Simd>(&mut self, simd: S, x: &[Lanes], limits: &[f64], step: usize) -> bool {
-        // `beyond` is `!(|v| <= limit)`: the lanes still within every
+        // `exceeds` is `!(|v| <= limit)`: the lanes still within every
         // bound, as one vector mask (1 within, 0 beyond or NaN).
         let mut within = Lanes::splat(1.0);
         for (v, &limit) in x.iter().zip(limits) {

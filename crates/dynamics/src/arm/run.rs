@@ -11,7 +11,7 @@
 
 use super::laws::{ArmCtx, ArmLaw, LawWork, Motors};
 use super::scenario::ArmScenario;
-use crate::closed_loop::{SimOptions, Status, RUNAWAY_Q, RUNAWAY_QD};
+use crate::closed_loop::{exceeds, SimOptions, Status, RUNAWAY_Q, RUNAWAY_QD};
 use crate::controllers::ControllerSpec;
 use crate::error::{Error, Result};
 use crate::integrator::STAGES;
@@ -271,14 +271,9 @@ impl Boundary {
 }
 
 pub(super) fn runaway(x: &[f64], n: usize) -> bool {
-    x.iter().enumerate().any(|(i, &v)| beyond(v, runaway_bound(i, n)))
-}
-
-/// Whether `|v|` is past `limit` or NaN: the test of [`runaway`].
-#[inline(always)]
-pub(super) fn beyond(v: f64, limit: f64) -> bool {
-    let m = v.abs();
-    m.is_nan() || m > limit
+    x.iter()
+        .enumerate()
+        .any(|(i, &v)| exceeds(v, runaway_bound(i, n)))
 }
 
 /// The bound on `|x[i]|` of a state of `n` joints past which the run has

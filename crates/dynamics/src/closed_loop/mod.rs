@@ -39,6 +39,7 @@ mod types;
 
 pub use rhs::Derivative;
 pub use run::MAX_RECORDING_BYTES;
+pub(crate) use types::exceeds;
 pub use types::{Recording, SimOptions, SimOutput, StageOut, State, Status, RUNAWAY_Q, RUNAWAY_QD};
 
 pub(crate) use lockstep::run_lockstep;

@@ -10,10 +10,13 @@ use crate::V3;
 
 /// The runaway rule for one state entry: not finite, or `|x|` beyond
 /// `limit` (`f64::MAX` for "finite only").
+// `!(|x| <= limit)`: true for NaN too, in one unordered compare (the
+// two-compare form `is_nan() || > limit` cost a fourth instruction per
+// entry and step in the lane kernel).
 #[inline]
-pub(super) fn exceeds(x: f64, limit: f64) -> bool {
-    let m = x.abs();
-    m.is_nan() || m > limit
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // the NaN case is the point
+pub(crate) fn exceeds(x: f64, limit: f64) -> bool {
+    !(x.abs() <= limit)
 }
 
 /// A run is stopped as diverged if `|q|` exceeds this (rad) ...
@@ -249,6 +252,26 @@ mod tests {
 
     /// The names are the strings the Python package shows (and its tests
     /// compare with): `SimResult.status`, the batch's `status` column.
+    /// The runaway rule at its edges: the limit itself is within, the next
+    /// double beyond it is not, and NaN and both infinities are beyond
+    /// every limit, `f64::MAX` ("finite only") included.
+    #[test]
+    fn exceeds_is_not_finite_or_past_the_limit() {
+        for limit in [RUNAWAY_Q, RUNAWAY_QD, f64::MAX] {
+            for sign in [1.0, -1.0] {
+                assert!(!exceeds(sign * limit, limit));
+                assert!(!exceeds(sign * 0.0, limit));
+                assert!(exceeds(sign * f64::INFINITY, limit));
+                assert!(exceeds(sign * f64::NAN, limit));
+            }
+            if limit < f64::MAX {
+                let next = f64::from_bits(limit.to_bits() + 1);
+                assert!(exceeds(next, limit));
+                assert!(exceeds(-next, limit));
+            }
+        }
+    }
+
     #[test]
     fn status_names_are_stable() {
         let names: Vec<String> = Status::ALL.iter().map(|s| s.to_string()).collect();
