@@ -46,12 +46,12 @@ impl<T: Lane, const NC: usize> RkState for LaneState<T, NC> {
     #[inline(always)]
     fn add_scaled(&self, h: f64, d: &Self) -> Self {
         let h = T::splat(h);
-        let f = |x: [T; 3], dx: [T; 3]| zip3(x, dx, |a, b| a + b * h);
+        let f = |x: [T; 3], dx: [T; 3]| zip3(x, dx, |a, b| b.mul_add(h, a));
         Self {
             q: f(self.q, d.q),
             qd: f(self.qd, d.qd),
             u_f: f(self.u_f, d.u_f),
-            xc: build(|i| self.xc[i] + d.xc[i] * h),
+            xc: build(|i| d.xc[i].mul_add(h, self.xc[i])),
             iae: f(self.iae, d.iae),
             isv: f(self.isv, d.isv),
         }

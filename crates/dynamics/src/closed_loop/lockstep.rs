@@ -119,13 +119,11 @@ pub(crate) fn run_lockstep(
         // The other runs step one by one (each is independent of the
         // groups, so the order within a block does not matter).
         for (run, _) in runs.iter_mut().zip(&in_kernel).filter(|(_, &k)| !k) {
-            for (n, nodes) in (n0..n1).zip(&block) {
-                if !run.running() {
-                    break;
-                }
-                run.step(n, nodes);
-                any = true;
-            }
+            any |= arch.dispatch(GeneralSteps {
+                run,
+                n0,
+                block: &block,
+            });
         }
         if !any {
             break;
@@ -144,6 +142,33 @@ pub(crate) fn run_lockstep(
         run.close(current);
     }
     Ok(())
+}
+
+/// The steps `n0..n0 + block.len()` of a run on the general path, as
+/// the operation that [`Arch::dispatch`] compiles for each instruction
+/// set, so that what inlines into it (the plant, the laws, the RK4 sums)
+/// runs its fused multiply-adds as instructions, not libm calls (the
+/// same bits). Returns whether the run stepped.
+struct GeneralSteps<'r, 's, 'n> {
+    run: &'r mut Run<'s>,
+    n0: usize,
+    block: &'n [Nodes],
+}
+
+impl pulp::WithSimd for GeneralSteps<'_, '_, '_> {
+    type Output = bool;
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> bool {
+        let mut any = false;
+        for (n, nodes) in (self.n0..).zip(self.block) {
+            if !self.run.running() {
+                break;
+            }
+            self.run.step(n, nodes);
+            any = true;
+        }
+        any
+    }
 }
 
 #[cfg(test)]

@@ -80,8 +80,12 @@ pub(super) struct Loop<'a> {
     pub(super) amplifier: &'a crate::actuator::Actuator,
 }
 
+// Always inlined, down to the plant and the laws: into
+// `lockstep::GeneralSteps`, which compiles the general path for each
+// instruction set (a fused multiply-add left in baseline code is a call to
+// a software `fma`).
 impl Loop<'_> {
-    #[inline]
+    #[inline(always)]
     pub(super) fn rhs(&self, t: f64, x: &State, r: RefSample, tau_d: V3) -> (State, StageOut) {
         // One match per stage: the filter derivative (eq 13) is taken in
         // the arms behind the filter, zero in the others.
@@ -125,12 +129,12 @@ impl Loop<'_> {
         (d, StageOut { r, e, u, u_app })
     }
 
-    #[inline]
+    #[inline(always)]
     fn law(&self, t: f64, x: &State, r: &RefSample, qdd: V3) -> (V3, CtrlState) {
         self.law_at(t, x.q, x.qd, qdd, &x.xc, r)
     }
 
-    #[inline]
+    #[inline(always)]
     pub(super) fn law_at(
         &self,
         t: f64,

@@ -4,11 +4,11 @@ use super::lanes::LaneEnd;
 use super::lockstep::Kernel;
 use super::phases::Phases;
 use super::rhs::{Drive, Loop};
-use super::types::{Recording, SimOptions, SimOutput, State, Status};
+use super::types::{Recording, SimOptions, SimOutput, StageOut, State, Status};
 use crate::controllers::model::NominalModel;
 use crate::controllers::ControllerSpec;
 use crate::error::{Error, Result};
-use crate::integrator::rk4_step_nodes;
+use crate::integrator::{rk4_step_stages, Stages};
 use crate::measurement::{Mode, Sensor};
 use crate::metrics::{BoundaryMetrics, Metrics};
 use crate::plant::{Plant, PlantCoefficients};
@@ -191,7 +191,9 @@ impl<'a> Run<'a> {
     }
 
     /// Step `n` (from `t = n dt`), with the signals of that step.
-    #[inline]
+    // Always inlined: into `lockstep::GeneralSteps`, so it is compiled for
+    // each instruction set.
+    #[inline(always)]
     pub(super) fn step(&mut self, n: usize, nodes: &Nodes) {
         let dt = self.dt;
         self.phases.advance(n);
@@ -208,20 +210,14 @@ impl<'a> Run<'a> {
                 self.drive.hold(u);
             }
         }
-        let scale = self.scale;
-        let lp = self.looped();
-        let (x_next, out) = rk4_step_nodes(
-            |node, xs: &State| {
-                lp.rhs(
-                    t + 0.5 * dt * node as f64,
-                    xs,
-                    nodes.r[node],
-                    nodes.tau_d[node] * scale,
-                )
-            },
-            &self.x,
+        let mut rhs = GeneralRhs {
+            lp: self.looped(),
+            t,
             dt,
-        );
+            nodes,
+            scale: self.scale,
+        };
+        let (x_next, out) = rk4_step_stages(&mut rhs, &self.x, dt);
         self.bm.observe(n, &out.e, &out.u_app);
         if let Some(rec) = self.rec.as_mut() {
             if n % self.record_every == 0 {
@@ -285,6 +281,29 @@ impl<'a> Run<'a> {
             state: self.x,
             recording: self.rec,
         }
+    }
+}
+
+/// [`Loop::rhs`] at the nodes of one step, as RK4's [`Stages`]: a type,
+/// not a closure, so that its `at` is always inlined (into
+/// `lockstep::GeneralSteps`, compiled for each instruction set).
+struct GeneralRhs<'a> {
+    lp: Loop<'a>,
+    t: f64,
+    dt: f64,
+    nodes: &'a Nodes,
+    scale: f64,
+}
+
+impl Stages<State, StageOut> for GeneralRhs<'_> {
+    #[inline(always)]
+    fn at(&mut self, node: usize, xs: &State) -> (State, StageOut) {
+        self.lp.rhs(
+            self.t + 0.5 * self.dt * node as f64,
+            xs,
+            self.nodes.r[node],
+            self.nodes.tau_d[node] * self.scale,
+        )
     }
 }
 

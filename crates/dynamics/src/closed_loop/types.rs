@@ -42,15 +42,16 @@ pub struct State {
 }
 
 impl RkState for State {
-    #[inline]
+    #[inline(always)]
     fn add_scaled(&self, h: f64, d: &Self) -> Self {
+        let f = |x: f64, dx: f64| dx.mul_add(h, x);
         Self {
-            q: self.q + d.q * h,
-            qd: self.qd + d.qd * h,
-            u_f: self.u_f + d.u_f * h,
-            xc: self.xc + d.xc * h,
-            iae: self.iae + d.iae * h,
-            isv: self.isv + d.isv * h,
+            q: self.q.zip_map(&d.q, f),
+            qd: self.qd.zip_map(&d.qd, f),
+            u_f: self.u_f.zip_map(&d.u_f, f),
+            xc: self.xc.zip_map(&d.xc, f),
+            iae: self.iae.zip_map(&d.iae, f),
+            isv: self.isv.zip_map(&d.isv, f),
         }
     }
 }

@@ -98,18 +98,24 @@ impl<T: Real> PidSmcGains<T> {
     /// Eqs 25-28: `(u, S)` from `e`, `de`, `dde` and `int(S)`.
     #[inline(always)]
     pub fn law_of(&self, e: [T; 3], de: [T; 3], dde: [T; 3], int_s: [T; 3]) -> ([T; 3], [T; 3]) {
-        let s: [T; 3] = build(|i| self.a1[i] * e[i] + self.a2[i] * de[i] + dde[i]); // eq 25
+        // Horner-like chains of fused multiply-adds (`Real::mul_add`, one
+        // rounding each; docs/model.md section 17).
+        let s: [T; 3] = build(|i| self.a1[i].mul_add(e[i], self.a2[i].mul_add(de[i], dde[i]))); // eq 25
         let u = build(|i| {
-            self.kp[i] * e[i] + self.kd1[i] * de[i] + self.kd2[i] * dde[i] // eq 27
-                + self.ki[i] * int_s[i]
-                + self.k[i] * s[i].sgn() // eq 28
+            let switching = self.k[i] * s[i].sgn(); // eq 28
+            let integral = self.ki[i].mul_add(int_s[i], switching);
+            // eq 27
+            self.kp[i].mul_add(
+                e[i],
+                self.kd1[i].mul_add(de[i], self.kd2[i].mul_add(dde[i], integral)),
+            )
         });
         (u, s)
     }
 }
 
 impl Law for PidSmc {
-    #[inline]
+    #[inline(always)]
     fn control(&self, ctx: &Ctx, xc: &CtrlState) -> (V3, CtrlState) {
         let dde = ctx.r.qdd - ctx.qdd;
         let (u, s) = self.law_of(ctx.e().into(), ctx.de().into(), dde.into(), [xc[0], xc[1], xc[2]]);
