@@ -184,23 +184,21 @@ impl<T: Real> PlantCoefficients<T> {
     /// evaluates one `sin_cos` per stage.
     #[inline(always)]
     pub fn acceleration_at(&self, (s2, c2): (T, T), qd: [T; 3], u_f: [T; 3], tau_d: [T; 3]) -> [T; 3] {
-        // Products and sums fused where one feeds the other
-        // (`Real::mul_add`, one rounding; docs/model.md section 17).
         let [a11, a12, a22, a33] = self.inertia_const;
-        let a11 = self.inertia_cos[0].mul_add(c2, a11);
-        let a12 = self.inertia_cos[1].mul_add(c2, a12);
+        let a11 = a11 + self.inertia_cos[0] * c2;
+        let a12 = a12 + self.inertia_cos[1] * c2;
         let (c11, c12, c21) = coriolis_entries(self.coriolis, s2, qd[0], qd[1]);
-        let c_qd = [c11.mul_add(qd[0], c12 * qd[1]), c21 * qd[0], T::splat(0.0)];
+        let c_qd = [c11 * qd[0] + c12 * qd[1], c21 * qd[0], T::splat(0.0)];
         let b: [T; 3] = build(|i| {
-            let friction = self.damping[i].mul_add(qd[i], self.coulomb[i] * qd[i].sgn());
-            self.torque_per_volt[i].mul_add(u_f[i], -c_qd[i]) - friction - tau_d[i]
+            let friction = self.damping[i] * qd[i] + self.coulomb[i] * qd[i].sgn();
+            self.torque_per_volt[i] * u_f[i] - c_qd[i] - friction - tau_d[i]
         });
         // Cramer on the 2x2 block; M + N^2 Jm is positive definite for
         // valid parameters, so det > 0 (a NaN state propagates as NaN).
-        let det = a11.mul_add(a22, -(a12 * a12));
+        let det = a11 * a22 - a12 * a12;
         [
-            a22.mul_add(b[0], -(a12 * b[1])) / det,
-            a11.mul_add(b[1], -(a12 * b[0])) / det,
+            (a22 * b[0] - a12 * b[1]) / det,
+            (a11 * b[1] - a12 * b[0]) / det,
             b[2] / a33,
         ]
     }
