@@ -146,13 +146,16 @@ impl TrigConsts<crate::real::Lanes> {
     /// vectoriser turns into vector loads.
     #[inline(always)]
     pub(crate) fn lane(&self, i: usize) -> TrigConsts<f64> {
+        // Plain indexing, not `array::map` (whose closure wrapper LLVM
+        // may leave out of line, `Lanes::from_fn`).
         let l = |v: &crate::real::Lanes| v.0[i];
+        let (p, s, c) = (&self.pio2, &self.s, &self.c);
         TrigConsts {
             inv_pio2: l(&self.inv_pio2),
             shifter: l(&self.shifter),
-            pio2: self.pio2.each_ref().map(l),
-            s: self.s.each_ref().map(l),
-            c: self.c.each_ref().map(l),
+            pio2: [l(&p[0]), l(&p[1]), l(&p[2]), l(&p[3])],
+            s: [l(&s[0]), l(&s[1]), l(&s[2]), l(&s[3]), l(&s[4]), l(&s[5])],
+            c: [l(&c[0]), l(&c[1]), l(&c[2]), l(&c[3]), l(&c[4]), l(&c[5])],
             half: l(&self.half),
             one: l(&self.one),
         }
