@@ -23,7 +23,10 @@
 //! 3. The minimax kernels of fdlibm on `[-pi/4, pi/4]` with the tail
 //!    (`k_sin.c`: `|sin(x)/x - s(x)| < 2^-58`, coefficients `S1..S6`;
 //!    `k_cos.c`: `|cos(x) - c(x)| < 2^-58.3`, `C1..C6`; the evaluation
-//!    order is FreeBSD's branch-free one, `msun/src/k_sin.c`, `k_cos.c`).
+//!    order is FreeBSD's branch-free one, `msun/src/k_sin.c`, `k_cos.c`),
+//!    its products and sums fused (`Real::mul_add`) where one feeds the
+//!    other, which keeps the measured error below (at most 1 ulp from
+//!    glibc, as unfused) with shorter chains.
 //! 4. The quadrant `n mod 4` swaps and negates by bit operations; `sin` of
 //!    a negative `x` is `-sin(|x|)` (sign bit flipped), so `sin` is odd
 //!    and `cos` even exactly, and `sin(+-0) = +-0`, `cos(0) = 1`.
@@ -185,17 +188,21 @@ pub(crate) fn sin_cos_in_range_with<T: Real>(x: T, k: &TrigConsts<T>) -> (T, T) 
     let tail = (e2 - n * p3t) + e3;
     let (y0, y1) = fast_two_sum(r3, tail);
 
+    // The kernels' polynomials and tail terms as fused multiply-adds (one
+    // rounding per product and sum; the order of fdlibm's evaluation, and
+    // its exact `1 - hz` steps, kept): shorter chains, as many
+    // operations fewer.
     let z = y0 * y0;
     let w = z * z;
     // sin (k_sin.c with the tail y1)
-    let r = s2 + z * (s3 + z * s4) + z * w * (s5 + z * s6);
+    let r = (z * w).mul_add(z.mul_add(s6, s5), z.mul_add(z.mul_add(s4, s3), s2));
     let v = z * y0;
-    let sin = y0 - ((z * (k.half * y1 - v * r) - y1) - v * s1);
+    let sin = y0 - (-v).mul_add(s1, z.mul_add((-v).mul_add(r, k.half * y1), -y1));
     // cos (k_cos.c)
-    let r = z * (c1 + z * (c2 + z * c3)) + w * w * (c4 + z * (c5 + z * c6));
+    let r = z.mul_add(z.mul_add(z.mul_add(c3, c2), c1), (w * w) * z.mul_add(z.mul_add(c6, c5), c4));
     let hz = k.half * z;
     let w = k.one - hz;
-    let cos = w + (((k.one - w) - hz) + (z * r - y0 * y1));
+    let cos = w + (((k.one - w) - hz) + z.mul_add(r, -(y0 * y1)));
 
     let (sin, cos) = shifted.quadrant(sin, cos);
     (sin.flip_sign_by(x), cos)
