@@ -199,7 +199,10 @@ pub(crate) fn sin_cos_in_range_with<T: Real>(x: T, k: &TrigConsts<T>) -> (T, T) 
     let v = z * y0;
     let sin = y0 - (-v).mul_add(s1, z.mul_add((-v).mul_add(r, k.half * y1), -y1));
     // cos (k_cos.c)
-    let r = z.mul_add(z.mul_add(z.mul_add(c3, c2), c1), (w * w) * z.mul_add(z.mul_add(c6, c5), c4));
+    let r = z.mul_add(
+        z.mul_add(z.mul_add(c3, c2), c1),
+        (w * w) * z.mul_add(z.mul_add(c6, c5), c4),
+    );
     let hz = k.half * z;
     let w = k.one - hz;
     let cos = w + (((k.one - w) - hz) + z.mul_add(r, -(y0 * y1)));
