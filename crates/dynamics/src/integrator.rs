@@ -47,7 +47,7 @@ pub fn rk4_step<S: RkState, A>(mut f: impl FnMut(f64, &S) -> (S, A), t: f64, x: 
 /// [`rk4_step`] with the stage time given as a node index: 0 for `t`,
 /// 1 for `t + h/2` (stages 2 and 3), 2 for `t + h`, so that inputs that
 /// depend on time only can be evaluated once per node.
-#[inline(always)]
+#[inline]
 pub fn rk4_step_nodes<S: RkState, A>(mut f: impl FnMut(usize, &S) -> (S, A), x: &S, h: f64) -> (S, A) {
     rk4_step_stages(&mut f, x, h)
 }

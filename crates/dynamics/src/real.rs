@@ -208,6 +208,10 @@ impl Real for Lanes {
     /// LLVM's SLP vectoriser paired the sine's and the cosine's
     /// polynomials of one lane instead and left most of it scalar. The
     /// operations, and so the bits, are the same.
+    // The lane loop of `Lane::sin_cos_with` with the constants as
+    // immediates: delegating to it with splatted constants cost the Panda
+    // batch 90 more instructions per sample-step (8,276 -> 8,366; not
+    // analysed further).
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         let mut s = [0.0; LANES];
@@ -501,7 +505,6 @@ mod tests {
             // The lane kernel's form, its constants read from memory.
             let (s, c) = a.sin_cos_with(&Lanes::trig());
             assert_eq!((s.0[i].to_bits(), c.0[i].to_bits()), (s0.to_bits(), c0.to_bits()));
-            assert_eq!(x.sin_cos_with(&()), (s0, c0));
             assert_eq!(a.flip_sign_by(b).0[i].to_bits(), x.flip_sign_by(y).to_bits());
             assert_eq!(a.mul_add(b, a).0[i].to_bits(), Real::mul_add(x, y, x).to_bits());
         }

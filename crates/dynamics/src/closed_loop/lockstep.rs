@@ -147,8 +147,8 @@ pub(crate) fn run_lockstep(
 /// The steps `n0..n0 + block.len()` of a run on the general path, as
 /// the operation that [`Arch::dispatch`] compiles for each instruction
 /// set, so that what inlines into it (the plant, the laws, the RK4 sums)
-/// runs its fused multiply-adds as instructions, not libm calls (the
-/// same bits). Returns whether the run stepped.
+/// runs its fused multiply-adds as instructions, not calls to
+/// compiler-builtins' `fma` (the same bits). Returns whether the run stepped.
 struct GeneralSteps<'r, 's, 'n> {
     run: &'r mut Run<'s>,
     n0: usize,

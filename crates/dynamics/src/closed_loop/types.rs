@@ -251,8 +251,6 @@ pub struct SimOutput {
 mod tests {
     use super::*;
 
-    /// The names are the strings the Python package shows (and its tests
-    /// compare with): `SimResult.status`, the batch's `status` column.
     /// The runaway rule at its edges: the limit itself is within, the next
     /// double beyond it is not, and NaN and both infinities are beyond
     /// every limit, `f64::MAX` ("finite only") included.
@@ -273,6 +271,8 @@ mod tests {
         }
     }
 
+    /// The names are the strings the Python package shows (and its tests
+    /// compare with): `SimResult.status`, the batch's `status` column.
     #[test]
     fn status_names_are_stable() {
         let names: Vec<String> = Status::ALL.iter().map(|s| s.to_string()).collect();

@@ -65,9 +65,9 @@ impl PidSmc {
 /// The gains of a [`PidSmc`] as values of the step kernels' scalar `T`,
 /// made once per run or lane group: a lane group's gains are then vectors
 /// in memory, which the law's products read as operands, where gains
-/// splatted at each stage cost one broadcast per gain and stage (20 of a
-/// PID-SMC batch's 468 instructions per sample-step; docs/performance.md,
-/// session 14).
+/// splatted at each stage cost one broadcast per gain and stage (holding
+/// them as vectors saved 13.7 of a PID-SMC batch's 468.5 instructions per
+/// sample-step; docs/performance.md, session 14).
 #[derive(Debug, Clone, Copy)]
 pub struct PidSmcGains<T> {
     kp: [T; 3],
