@@ -189,10 +189,14 @@ impl<T: Real> PlantCoefficients<T> {
         let a12 = a12 + self.inertia_cos[1] * c2;
         let (c11, c12, c21) = coriolis_entries(self.coriolis, s2, qd[0], qd[1]);
         let c_qd = [c11 * qd[0] + c12 * qd[1], c21 * qd[0], T::splat(0.0)];
-        let b: [T; 3] = build(|i| {
-            let friction = self.damping[i] * qd[i] + self.coulomb[i] * qd[i].sgn();
-            self.torque_per_volt[i] * u_f[i] - c_qd[i] - friction - tau_d[i]
-        });
+        // Always inlined, as `PidSmcGains::law_of`'s closures (wider lanes).
+        let b: [T; 3] = build(
+            #[inline(always)]
+            |i| {
+                let friction = self.damping[i] * qd[i] + self.coulomb[i] * qd[i].sgn();
+                self.torque_per_volt[i] * u_f[i] - c_qd[i] - friction - tau_d[i]
+            },
+        );
         // Cramer on the 2x2 block; M + N^2 Jm is positive definite for
         // valid parameters, so det > 0 (a NaN state propagates as NaN).
         let det = a11 * a22 - a12 * a12;

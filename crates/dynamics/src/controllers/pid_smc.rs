@@ -99,17 +99,25 @@ impl<T: Real> PidSmcGains<T> {
     #[inline(always)]
     pub fn law_of(&self, e: [T; 3], de: [T; 3], dde: [T; 3], int_s: [T; 3]) -> ([T; 3], [T; 3]) {
         // Horner-like chains of fused multiply-adds (`Real::mul_add`, one
-        // rounding each; docs/model.md section 17).
-        let s: [T; 3] = build(|i| self.a1[i].mul_add(e[i], self.a2[i].mul_add(de[i], dde[i]))); // eq 25
-        let u = build(|i| {
-            let switching = self.k[i] * s[i].sgn(); // eq 28
-            let integral = self.ki[i].mul_add(int_s[i], switching);
-            // eq 27
-            self.kp[i].mul_add(
-                e[i],
-                self.kd1[i].mul_add(de[i], self.kd2[i].mul_add(dde[i], integral)),
-            )
-        });
+        // rounding each; docs/model.md section 17). The closures are always
+        // inlined: with wider lane types LLVM left them out of line, calls
+        // per lane and per stage (docs/performance.md "Session 15").
+        let s: [T; 3] = build(
+            #[inline(always)]
+            |i| self.a1[i].mul_add(e[i], self.a2[i].mul_add(de[i], dde[i])),
+        ); // eq 25
+        let u = build(
+            #[inline(always)]
+            |i| {
+                let switching = self.k[i] * s[i].sgn(); // eq 28
+                let integral = self.ki[i].mul_add(int_s[i], switching);
+                // eq 27
+                self.kp[i].mul_add(
+                    e[i],
+                    self.kd1[i].mul_add(de[i], self.kd2[i].mul_add(dde[i], integral)),
+                )
+            },
+        );
         (u, s)
     }
 }
