@@ -1,8 +1,8 @@
-//! One batch of the standard test on one thread, for profilers
-//! (instruction counts under valgrind, `perf`): `batch_profile LAW N
-//! T_FINAL` runs `N` mass-perturbed samples of `LAW` for `T_FINAL` s at
-//! `dt = 1e-4` and prints the wall time per sample-step. Two horizons'
-//! difference removes the set-up from a count.
+//! One batch of the standard test, for profilers (instruction counts
+//! under valgrind, `perf`): `batch_profile LAW N T_FINAL [THREADS]` runs
+//! `N` mass-perturbed samples of `LAW` for `T_FINAL` s at `dt = 1e-4` on
+//! `THREADS` threads (default 1) and prints the wall time per
+//! sample-step. Two horizons' difference removes the set-up from a count.
 
 use std::time::Instant;
 
@@ -14,6 +14,7 @@ fn main() {
     let law = args.get(1).map_or("pid_smc", |s| s.as_str());
     let n: usize = args.get(2).map_or(64, |s| s.parse().expect("N"));
     let t_final: f64 = args.get(3).map_or(0.2, |s| s.parse().expect("T_FINAL"));
+    let threads: usize = args.get(4).map_or(1, |s| s.parse().expect("THREADS"));
     let dt = 1e-4;
     let mut sc = Scenario::paper();
     sc.t_final = t_final;
@@ -23,7 +24,7 @@ fn main() {
     let ov = Overrides::new(&sc, &["robot.mass[0]".to_string()], vec![masses], n).expect("overrides");
     let ctrl = ControllerSpec::by_name(law).expect("law");
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
+        .num_threads(threads)
         .build()
         .expect("pool");
     let start = Instant::now();

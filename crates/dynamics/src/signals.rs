@@ -32,37 +32,26 @@ pub struct Nodes {
 /// the disturbance (but its scale), the step and the switch-on steps only,
 /// which is what lets a batch share one generator across samples.
 ///
-/// The reference's sinusoids are held term-major, four to a row (joints
+/// The reference's sinusoids are held term by term, four to a row (joints
 /// 0-2 of term `i`, then a padding entry that stays `sin 0 = 0` and
 /// weighs 0), so the rotation and the three joints' sums are four-wide
-/// loops the compiler vectorises; each joint still sums its terms in
-/// `Trajectory::sample`'s order, so the bits are the same. The
-/// disturbance's sinusoids (one per term, shared by the joints) follow.
+/// operations; each joint still sums its terms in `Trajectory::sample`'s
+/// order, so the bits are the same. The disturbance's sinusoids (one per
+/// term, shared by the joints) are four to a row too. Each term's values
+/// sit together in one struct, one `Vec` per kind of signal, so a loop
+/// over the terms has one length to check.
 #[derive(Debug, Clone)]
 pub struct Signals {
     offset: [f64; 3],
-    // Reference term i: `a`, `a w`, `(a w) w` (the rounding of
-    // `Trajectory::sample`'s products), frequency, phase, half-step
-    // rotation and current value, per joint.
-    a: Vec<Row>,
-    aw: Vec<Row>,
-    aw2: Vec<Row>,
-    ref_w: Vec<Row>,
-    ref_phase: Vec<Row>,
-    ref_sh: Vec<Row>,
-    ref_ch: Vec<Row>,
-    ref_s: Vec<Row>,
-    ref_c: Vec<Row>,
+    reference: Vec<RefTerm>,
     // Disturbance term k: amplitude per joint (a row of 4, padding 0, as
-    // the reference's), switch-on step, and its sinusoid as above.
+    // the reference's), switch-on step, frequency and phase; its
+    // sinusoid is entry `k % 4` of `dist_rot[k / 4]`.
     dist_amp: Vec<Row>,
     on_step: Vec<usize>,
     w: Vec<f64>,
     phase: Vec<f64>,
-    sh: Vec<f64>,
-    ch: Vec<f64>,
-    s: Vec<f64>,
-    c: Vec<f64>,
+    dist_rot: Vec<Rotor>,
     h: f64,
     /// The reference at the last node of the last step.
     last: RefSample,
@@ -70,20 +59,58 @@ pub struct Signals {
     last_tau: V3,
 }
 
-/// One reference term for joints 0-2 and a padding entry.
+/// One reference term for joints 0-2 and a padding entry, or four
+/// disturbance terms.
 type Row = [f64; 4];
 
-/// `(s, c) <- (s ch + c sh, c ch - s sh)`, the rotation through the half
-/// step; the slices are parameters so the compiler knows they do not
-/// overlap.
-#[inline(always)]
-fn rotate_all(s: &mut [f64], c: &mut [f64], sh: &[f64], ch: &[f64]) {
-    let n = s.len().min(c.len()).min(sh.len()).min(ch.len());
-    for i in 0..n {
-        let (s0, c0) = (s[i], c[i]);
-        s[i] = s0 * ch[i] + c0 * sh[i];
-        c[i] = c0 * ch[i] - s0 * sh[i];
+/// Four sinusoids `sin(w t + phi)`: the current value `(s, c)` and the
+/// half-step rotation `(sh, ch) = sin_cos(w h / 2)`. A padding entry of
+/// `w = 0` starting at `(0, 1)` stays there, exactly.
+#[derive(Debug, Clone, Copy)]
+struct Rotor {
+    s: Row,
+    c: Row,
+    sh: Row,
+    ch: Row,
+}
+
+impl Rotor {
+    fn new(w: &Row, h: f64) -> Self {
+        let mut r = Rotor {
+            s: [0.0; 4],
+            c: [1.0; 4],
+            sh: [0.0; 4],
+            ch: [1.0; 4],
+        };
+        for (l, w) in w.iter().enumerate() {
+            (r.sh[l], r.ch[l]) = Real::sin_cos(0.5 * w * h);
+        }
+        r
     }
+
+    /// `(s, c) <- (s ch + c sh, c ch - s sh)`, the rotation through the
+    /// half step, four-wide.
+    #[inline(always)]
+    fn rotate(&mut self) {
+        for l in 0..4 {
+            let (s0, c0) = (self.s[l], self.c[l]);
+            self.s[l] = s0 * self.ch[l] + c0 * self.sh[l];
+            self.c[l] = c0 * self.ch[l] - s0 * self.sh[l];
+        }
+    }
+}
+
+/// Reference term `i` of joints 0-2 (and the padding entry): `a`, `a w`,
+/// `(a w) w` (the rounding of `Trajectory::sample`'s products), frequency,
+/// phase and its sinusoids.
+#[derive(Debug, Clone, Copy)]
+struct RefTerm {
+    a: Row,
+    aw: Row,
+    aw2: Row,
+    w: Row,
+    phase: Row,
+    rot: Rotor,
 }
 
 impl Signals {
@@ -92,10 +119,8 @@ impl Signals {
     pub fn new(traj: &Trajectory, dist: &Disturbance, h: f64, on_step: Vec<usize>) -> Self {
         let k = traj.terms();
         // Entry (j, i) of a (3, K) field, row-major as the trajectory
-        // stores it, into term-major rows; padding `pad`.
-        let rows = |v: &[f64], pad: f64| -> Vec<Row> {
-            (0..k).map(|i| [v[i], v[k + i], v[2 * k + i], pad]).collect()
-        };
+        // stores it, as term i's row; padding 0.
+        let row = |v: &[f64], i: usize| -> Row { [v[i], v[k + i], v[2 * k + i], 0.0] };
         let aw: Vec<f64> = traj
             .amplitude
             .iter()
@@ -103,16 +128,19 @@ impl Signals {
             .map(|(a, w)| a * w)
             .collect();
         let aw2: Vec<f64> = aw.iter().zip(&traj.omega).map(|(aw, w)| aw * w).collect();
-        let ref_w = rows(&traj.omega, 0.0);
-        let half = |w: &Row| -> (Row, Row) {
-            let mut sh = [0.0; 4];
-            let mut ch = [1.0; 4];
-            for l in 0..4 {
-                (sh[l], ch[l]) = Real::sin_cos(0.5 * w[l] * h);
-            }
-            (sh, ch)
-        };
-        let (ref_sh, ref_ch) = ref_w.iter().map(half).unzip();
+        let reference = (0..k)
+            .map(|i| {
+                let w = row(&traj.omega, i);
+                RefTerm {
+                    a: row(&traj.amplitude, i),
+                    aw: row(&aw, i),
+                    aw2: row(&aw2, i),
+                    w,
+                    phase: row(&traj.phase, i),
+                    rot: Rotor::new(&w, h),
+                }
+            })
+            .collect();
         let dist_amp = (0..dist.terms())
             .map(|k| {
                 [
@@ -124,27 +152,23 @@ impl Signals {
             })
             .collect();
         let w = dist.omega.clone();
-        let (sh, ch) = w.iter().map(|w| Real::sin_cos(0.5 * w * h)).unzip();
-        let n = w.len();
+        // The disturbance's frequencies four to a row, padding 0.
+        let dist_rot = w
+            .chunks(4)
+            .map(|ws| {
+                let mut row = [0.0; 4];
+                row[..ws.len()].copy_from_slice(ws);
+                Rotor::new(&row, h)
+            })
+            .collect();
         let mut s = Self {
             offset: traj.offset,
-            a: rows(&traj.amplitude, 0.0),
-            aw: rows(&aw, 0.0),
-            aw2: rows(&aw2, 0.0),
-            ref_w,
-            ref_phase: rows(&traj.phase, 0.0),
-            ref_sh,
-            ref_ch,
-            ref_s: vec![[0.0; 4]; k],
-            ref_c: vec![[1.0; 4]; k],
+            reference,
             dist_amp,
             on_step,
             phase: dist.phase.clone(),
             w,
-            sh,
-            ch,
-            s: vec![0.0; n],
-            c: vec![1.0; n],
+            dist_rot,
             h,
             last: RefSample {
                 q: V3::zeros(),
@@ -158,26 +182,25 @@ impl Signals {
     }
 
     fn anchor(&mut self, t: f64) {
-        for i in 0..self.ref_w.len() {
+        for term in &mut self.reference {
             for l in 0..4 {
-                (self.ref_s[i][l], self.ref_c[i][l]) =
-                    Real::sin_cos(self.ref_w[i][l] * t + self.ref_phase[i][l]);
+                (term.rot.s[l], term.rot.c[l]) = Real::sin_cos(term.w[l] * t + term.phase[l]);
             }
         }
-        for i in 0..self.w.len() {
-            (self.s[i], self.c[i]) = Real::sin_cos(self.w[i] * t + self.phase[i]);
+        for k in 0..self.w.len() {
+            let rot = &mut self.dist_rot[k / 4];
+            (rot.s[k % 4], rot.c[k % 4]) = Real::sin_cos(self.w[k] * t + self.phase[k]);
         }
     }
 
     #[inline(always)]
     fn rotate(&mut self) {
-        rotate_all(
-            self.ref_s.as_flattened_mut(),
-            self.ref_c.as_flattened_mut(),
-            self.ref_sh.as_flattened(),
-            self.ref_ch.as_flattened(),
-        );
-        rotate_all(&mut self.s, &mut self.c, &self.sh, &self.ch);
+        for term in &mut self.reference {
+            term.rot.rotate();
+        }
+        for rot in &mut self.dist_rot {
+            rot.rotate();
+        }
     }
 
     #[inline(always)]
@@ -190,12 +213,11 @@ impl Signals {
         let mut q = [self.offset[0], self.offset[1], self.offset[2], 0.0];
         let mut qd = [0.0; 4];
         let mut qdd = [0.0; 4];
-        let terms = self.a.iter().zip(&self.aw).zip(&self.aw2);
-        for (((a, aw), aw2), (s, c)) in terms.zip(self.ref_s.iter().zip(&self.ref_c)) {
+        for t in &self.reference {
             for l in 0..4 {
-                q[l] += a[l] * s[l];
-                qd[l] += aw[l] * c[l];
-                qdd[l] -= aw2[l] * s[l];
+                q[l] += t.a[l] * t.rot.s[l];
+                qd[l] += t.aw[l] * t.rot.c[l];
+                qdd[l] -= t.aw2[l] * t.rot.s[l];
             }
         }
         RefSample {
@@ -212,10 +234,13 @@ impl Signals {
     #[inline(always)]
     fn sample_disturbance(&self, n: usize) -> V3 {
         let mut tau = [0.0; 4];
-        for ((amp, &s), &on) in self.dist_amp.iter().zip(&self.s).zip(&self.on_step) {
-            let s = if n >= on { s } else { 0.0 };
-            for l in 0..4 {
-                tau[l] += amp[l] * s;
+        let terms = self.dist_amp.chunks(4).zip(self.on_step.chunks(4));
+        for ((amps, ons), rot) in terms.zip(&self.dist_rot) {
+            for ((amp, &on), &s) in amps.iter().zip(ons).zip(&rot.s) {
+                let s = if n >= on { s } else { 0.0 };
+                for l in 0..4 {
+                    tau[l] += amp[l] * s;
+                }
             }
         }
         V3::new(tau[0], tau[1], tau[2])

@@ -12,10 +12,11 @@
 //!
 //! The level never changes a result: every [`crate::real::Real`] operation
 //! is an IEEE operation lane by lane, and Rust never fuses a multiply and
-//! an add unless `mul_add` is written (only the tree kernel writes it,
-//! [`crate::real::Real::mul_add`], correctly rounded on every level: one
-//! instruction on x86-64-v3, libm's `fma` on the baseline), so every
-//! level gives the same bits (tested: each level, every law).
+//! an add unless `mul_add` is written (where the kernels write it,
+//! [`crate::real::Real::mul_add`], it is correctly rounded on every level:
+//! one instruction on x86-64-v3, compiler-builtins' `fma` on the
+//! baseline), so every level gives the same bits (tested: each level,
+//! every law).
 //!
 //! The level can be forced, for tests and benchmarks: [`force`], or the
 //! environment variable `PIDSMC_SIMD` (`baseline`, `v3` or `auto`, read
