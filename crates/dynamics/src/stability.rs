@@ -307,9 +307,7 @@ pub(crate) fn certifies_from(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64,
         *d = vec![1.0; n];
     }
     // D^-1 |A| D: entry (i, j) times d_j / d_i, exact (powers of two).
-    let mut m: Vec<f64> = (0..n * n)
-        .map(|k| a(k / n, k % n).abs() * d[k % n] / d[k / n])
-        .collect();
+    let mut m = scaled(n, &a, d);
     if m.iter().any(|x| !x.is_finite()) {
         // A start that overflowed (or NaN entries): from D = I once more.
         d.fill(1.0);
@@ -337,6 +335,25 @@ pub(crate) fn certifies_from(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64,
     holds(&m)
 }
 
+/// `D^-1 |A| D` of [`certifies_from`], row-major: entry `(i, j)` is
+/// `|a_ij| d_j / d_i`. The `d` are powers of two, so the quotient is an
+/// exact scaling, and so is the product with `1 / d_i` when that
+/// reciprocal is exact: the same correctly rounded value, for a
+/// multiplication in place of a division per entry (a division per row
+/// when `1 / d_i` is not exact, at an extreme `d_i`).
+fn scaled(n: usize, a: &impl Fn(usize, usize) -> f64, d: &[f64]) -> Vec<f64> {
+    let mut m = Vec::with_capacity(n * n);
+    for (i, &di) in d.iter().enumerate().take(n) {
+        let inv = 1.0 / di;
+        let exact = inv.is_finite() && inv * di == 1.0;
+        for (j, &dj) in d.iter().enumerate().take(n) {
+            let x = a(i, j).abs() * dj;
+            m.push(if exact { x * inv } else { x / di });
+        }
+    }
+    m
+}
+
 /// The linearised loop of `controller` on `sc` at every point the bound
 /// looks at: `visit(t, phase, a)` with `t` NaN for the initial state.
 fn for_each_jacobian(sc: &Scenario, controller: &ControllerSpec, mut visit: impl FnMut(f64, usize, &M9)) {
@@ -346,7 +363,7 @@ fn for_each_jacobian(sc: &Scenario, controller: &ControllerSpec, mut visit: impl
     let samples = 16;
     let points = std::iter::once((f64::NAN, V3::from(sc.initial.q))).chain((0..=samples).map(|i| {
         let t = sc.t_final * i as f64 / samples as f64;
-        (t, sc.trajectory.sample(t).q)
+        (t, sc.trajectory.position(t))
     }));
     let phases = sc.plant_phases();
     // In measured mode the law runs in discrete time with a held output:
@@ -403,6 +420,31 @@ pub fn check_step(sc: &Scenario, controller: &ControllerSpec, dt: f64) -> Result
 mod tests {
     use super::*;
     use crate::controllers::PidSmc;
+
+    /// `scaled` gives the quotient `|a_ij| d_j / d_i` bit for bit, for
+    /// every power of two `d_i` from the smallest subnormal to beyond the
+    /// largest (where `1 / d_i` is not exact and it divides), infinite and
+    /// zero, on entries from the smallest subnormal to the largest finite.
+    #[test]
+    fn scaled_is_the_quotient_bit_for_bit() {
+        let mut ds: Vec<f64> = (-1074..=1023).step_by(7).map(|e| 2f64.powi(e)).collect();
+        ds.extend([f64::INFINITY, 0.0, 1.0, 2f64.powi(-1074), 2f64.powi(1023)]);
+        let entries = [5e-324, -1e-300, 0.3, -7.0, 1e5, -1e300, f64::MAX];
+        for w in ds.windows(3) {
+            let a = |i: usize, j: usize| entries[(3 * i + j) % entries.len()];
+            let m = scaled(3, &a, w);
+            for i in 0..3 {
+                for j in 0..3 {
+                    let want = a(i, j).abs() * w[j] / w[i];
+                    assert_eq!(
+                        m[3 * i + j].to_bits(),
+                        want.to_bits(),
+                        "d = {w:?}, entry ({i}, {j})"
+                    );
+                }
+            }
+        }
+    }
 
     /// [`MIN_RAY_REACH`] is below the region's reach along every ray into
     /// the left half-plane (4000 angles from just left of the imaginary
