@@ -422,9 +422,9 @@ mod tests {
     use crate::controllers::PidSmc;
 
     /// `scaled` gives the quotient `|a_ij| d_j / d_i` bit for bit, for
-    /// every power of two `d_i` from the smallest subnormal to beyond the
-    /// largest (where `1 / d_i` is not exact and it divides), infinite and
-    /// zero, on entries from the smallest subnormal to the largest finite.
+    /// powers of two `d_i` from the smallest subnormal (whose reciprocal
+    /// overflows, so it divides) to the largest, and for infinite and zero
+    /// `d_i`, on entries from the smallest subnormal to the largest finite.
     #[test]
     fn scaled_is_the_quotient_bit_for_bit() {
         let mut ds: Vec<f64> = (-1074..=1023).step_by(7).map(|e| 2f64.powi(e)).collect();
