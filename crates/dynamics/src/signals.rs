@@ -38,19 +38,15 @@ pub struct Nodes {
 /// operations; each joint still sums its terms in `Trajectory::sample`'s
 /// order, so the bits are the same. The disturbance's sinusoids (one per
 /// term, shared by the joints) are four to a row too. Each term's values
-/// sit together in one struct, one `Vec` per kind of signal, so a loop
-/// over the terms has one length to check.
+/// sit together in one struct (`RefTerm`, `DistTerm`), so a loop over the
+/// terms has one length to check.
 #[derive(Debug, Clone)]
 pub struct Signals {
     offset: [f64; 3],
     reference: Vec<RefTerm>,
-    // Disturbance term k: amplitude per joint (a row of 4, padding 0, as
-    // the reference's), switch-on step, frequency and phase; its
-    // sinusoid is entry `k % 4` of `dist_rot[k / 4]`.
-    dist_amp: Vec<Row>,
-    on_step: Vec<usize>,
-    w: Vec<f64>,
-    phase: Vec<f64>,
+    disturbance: Vec<DistTerm>,
+    // The disturbance's sinusoids four to a row: term k's is entry
+    // `k % 4` of `dist_rot[k / 4]`.
     dist_rot: Vec<Rotor>,
     h: f64,
     /// The reference at the last node of the last step.
@@ -113,6 +109,16 @@ struct RefTerm {
     rot: Rotor,
 }
 
+/// Disturbance term `k`: amplitude per joint (a row of 4, padding 0, as
+/// the reference's), switch-on step, frequency and phase.
+#[derive(Debug, Clone, Copy)]
+struct DistTerm {
+    amp: Row,
+    on_step: usize,
+    w: f64,
+    phase: f64,
+}
+
 impl Signals {
     /// For step `h`, anchored at `t = 0`; disturbance term `k` is active
     /// in the steps `n >= on_step[k]`.
@@ -141,33 +147,34 @@ impl Signals {
                 }
             })
             .collect();
-        let dist_amp = (0..dist.terms())
-            .map(|k| {
-                [
+        let disturbance: Vec<DistTerm> = (0..dist.terms())
+            .map(|k| DistTerm {
+                amp: [
                     dist.amplitude[3 * k],
                     dist.amplitude[3 * k + 1],
                     dist.amplitude[3 * k + 2],
                     0.0,
-                ]
+                ],
+                on_step: on_step[k],
+                w: dist.omega[k],
+                phase: dist.phase[k],
             })
             .collect();
-        let w = dist.omega.clone();
         // The disturbance's frequencies four to a row, padding 0.
-        let dist_rot = w
+        let dist_rot = disturbance
             .chunks(4)
-            .map(|ws| {
+            .map(|terms| {
                 let mut row = [0.0; 4];
-                row[..ws.len()].copy_from_slice(ws);
+                for (r, d) in row.iter_mut().zip(terms) {
+                    *r = d.w;
+                }
                 Rotor::new(&row, h)
             })
             .collect();
         let mut s = Self {
             offset: traj.offset,
             reference,
-            dist_amp,
-            on_step,
-            phase: dist.phase.clone(),
-            w,
+            disturbance,
             dist_rot,
             h,
             last: RefSample {
@@ -187,9 +194,9 @@ impl Signals {
                 (term.rot.s[l], term.rot.c[l]) = Real::sin_cos(term.w[l] * t + term.phase[l]);
             }
         }
-        for k in 0..self.w.len() {
+        for (k, d) in self.disturbance.iter().enumerate() {
             let rot = &mut self.dist_rot[k / 4];
-            (rot.s[k % 4], rot.c[k % 4]) = Real::sin_cos(self.w[k] * t + self.phase[k]);
+            (rot.s[k % 4], rot.c[k % 4]) = Real::sin_cos(d.w * t + d.phase);
         }
     }
 
@@ -234,12 +241,11 @@ impl Signals {
     #[inline(always)]
     fn sample_disturbance(&self, n: usize) -> V3 {
         let mut tau = [0.0; 4];
-        let terms = self.dist_amp.chunks(4).zip(self.on_step.chunks(4));
-        for ((amps, ons), rot) in terms.zip(&self.dist_rot) {
-            for ((amp, &on), &s) in amps.iter().zip(ons).zip(&rot.s) {
-                let s = if n >= on { s } else { 0.0 };
-                for l in 0..4 {
-                    tau[l] += amp[l] * s;
+        for (terms, rot) in self.disturbance.chunks(4).zip(&self.dist_rot) {
+            for (d, &s) in terms.iter().zip(&rot.s) {
+                let s = if n >= d.on_step { s } else { 0.0 };
+                for (tau, a) in tau.iter_mut().zip(&d.amp) {
+                    *tau += a * s;
                 }
             }
         }
@@ -260,7 +266,7 @@ impl Signals {
             // The sinusoids have not moved since the last node of step
             // n - 1, so its reference and disturbance are this step's
             // first node (bit for bit), unless a term switches on now.
-            let d0 = if self.on_step.contains(&n) {
+            let d0 = if self.disturbance.iter().any(|d| d.on_step == n) {
                 self.sample_disturbance(n)
             } else {
                 self.last_tau

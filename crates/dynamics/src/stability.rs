@@ -311,7 +311,7 @@ pub(crate) fn certifies_from(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64,
     if m.iter().any(|x| !x.is_finite()) {
         // A start that overflowed (or NaN entries): from D = I once more.
         d.fill(1.0);
-        m = (0..n * n).map(|k| a(k / n, k % n).abs()).collect();
+        m = scaled(n, &a, d);
         if m.iter().any(|x| !x.is_finite()) {
             return false;
         }
@@ -363,7 +363,7 @@ fn for_each_jacobian(sc: &Scenario, controller: &ControllerSpec, mut visit: impl
     let samples = 16;
     let points = std::iter::once((f64::NAN, V3::from(sc.initial.q))).chain((0..=samples).map(|i| {
         let t = sc.t_final * i as f64 / samples as f64;
-        (t, sc.trajectory.position(t))
+        (t, sc.trajectory.sample(t).q)
     }));
     let phases = sc.plant_phases();
     // In measured mode the law runs in discrete time with a held output:

@@ -93,20 +93,6 @@ impl Trajectory {
         out
     }
 
-    /// Position at `t`: `sample(t).q`, the same operations (so the same
-    /// bits) without the derivatives.
-    pub fn position(&self, t: f64) -> V3 {
-        let k = self.terms();
-        let mut q = V3::from(self.offset);
-        for j in 0..3 {
-            for i in j * k..(j + 1) * k {
-                let (s, _) = Real::sin_cos(self.omega[i] * t + self.phase[i]);
-                q[j] += self.amplitude[i] * s;
-            }
-        }
-        q
-    }
-
     /// The third derivative of `q_d` at `t`: `-sum_k a w^3 cos(w t + phi)`
     /// per joint (for the conditions of eqs 29-33, which need `qddd_d`).
     pub fn jerk(&self, t: f64) -> V3 {
@@ -143,19 +129,5 @@ mod tests {
         assert!((fdd - r.qdd).abs().max() < 1e-8);
         let fddd = (tr.sample(t + h).qdd - tr.sample(t - h).qdd) / (2.0 * h);
         assert!((fddd - tr.jerk(t)).abs().max() < 1e-7, "{fddd} vs {}", tr.jerk(t));
-    }
-
-    /// `position` is `sample`'s `q`, bit for bit, along 10 s.
-    #[test]
-    fn position_is_sample_q_bit_for_bit() {
-        let tr = Trajectory::default();
-        for n in 0..10_000 {
-            let t = n as f64 * 1e-3;
-            assert_eq!(
-                tr.position(t).map(f64::to_bits),
-                tr.sample(t).q.map(f64::to_bits),
-                "t = {t}"
-            );
-        }
     }
 }
