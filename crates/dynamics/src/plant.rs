@@ -36,6 +36,7 @@ pub struct TorqueTerms {
 
 impl Plant {
     /// `M(q) + N^2 Jm`, the symmetric joint-side inertia including rotors.
+    #[inline(always)]
     pub fn inertia(&self, q: &V3) -> M3 {
         self.robot.mass_matrix(q) + M3::from_diagonal(&self.actuator.reflected_inertia())
     }

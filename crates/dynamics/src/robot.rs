@@ -224,6 +224,7 @@ pub fn coriolis_entries<T: Real>(k: [T; 4], s2: T, qd1: T, qd2: T) -> (T, T, T) 
 
 impl Manipulator for Scara {
     /// Eqs 53-55 (with the reading of docs/model.md section 3 for the `consistent` variant).
+    #[inline(always)]
     fn mass_matrix(&self, q: &V3) -> M3 {
         self.coefficients().mass_matrix(Real::sin_cos(q[1]).1)
     }

@@ -25,6 +25,7 @@ use crate::error::{Error, Result};
 use crate::integrator::stability_modulus;
 use crate::plant::Plant;
 use crate::scenario::Scenario;
+use crate::simd::Arch;
 use crate::{M3, V3};
 
 type M9 = SMatrix<f64, 9, 9>;
@@ -116,6 +117,7 @@ impl StepBound {
 }
 
 /// The Jacobian of the linearised closed loop (see the module docs).
+#[inline(always)]
 pub fn jacobian(plant: &Plant, gains: &LinearGains, gamma: Option<V3>, q: &V3) -> M9 {
     let minv = plant.inertia(q).try_inverse().unwrap_or(M3::repeat(f64::NAN));
     let b = M3::from_diagonal(&(V3::from(plant.robot.viscous) + plant.actuator.reflected_damping()));
@@ -213,32 +215,33 @@ pub(crate) fn dense_eigenvalues(m: nalgebra::DMatrix<f64>) -> Vec<Complex<f64>> 
 /// balanced norm is ~1e3. `A` itself if a scaling overflowed an entry.
 fn balanced(a: nalgebra::DMatrix<f64>) -> nalgebra::DMatrix<f64> {
     let n = a.nrows();
-    let mut m: Vec<f64> = (0..n * n).map(|k| a[(k / n, k % n)]).collect();
+    let mut m = a.clone();
     for _sweep in 0..40 {
-        if balance_sweep(n, &mut m, |_, _| {}) {
+        if balance_sweep(n, m.as_mut_slice(), |_, _| {}) {
             break;
         }
     }
     if m.iter().all(|y| y.is_finite()) {
-        nalgebra::DMatrix::from_fn(n, n, |i, j| m[i * n + j])
+        m
     } else {
         a
     }
 }
 
-/// One sweep of Parlett and Reinsch's balancing of the row-major `n x n`
-/// matrix `m`, in place: for each `i`, `d_i` scaled by the power of two `f`
-/// that brings row `i`'s off-diagonal norm near column `i`'s, when that
-/// shrinks their sum by 5 % (LAPACK's `gebal`; `D^-1 M D`: row `i` / `f`,
-/// column `i` * `f`), and `on_scale(i, f)` told. Returns whether nothing
-/// changed.
+/// One sweep of Parlett and Reinsch's balancing of the column-major
+/// `n x n` matrix `m` (`m_ij = m[j * n + i]`), in place: for each `i`,
+/// `d_i` scaled by the power of two `f` that brings row `i`'s off-diagonal
+/// norm near column `i`'s, when that shrinks their sum by 5 % (LAPACK's
+/// `gebal`; `D^-1 M D`: row `i` / `f`, column `i` * `f`), and
+/// `on_scale(i, f)` told. Returns whether nothing changed.
+#[inline(always)]
 fn balance_sweep(n: usize, m: &mut [f64], mut on_scale: impl FnMut(usize, f64)) -> bool {
     let mut done = true;
     for i in 0..n {
         let (mut c, mut r) = (0.0, 0.0);
         for j in (0..n).filter(|&j| j != i) {
-            c += m[j * n + i].abs();
-            r += m[i * n + j].abs();
+            c += m[i * n + j].abs();
+            r += m[j * n + i].abs();
         }
         if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
             continue;
@@ -257,8 +260,8 @@ fn balance_sweep(n: usize, m: &mut [f64], mut on_scale: impl FnMut(usize, f64)) 
             done = false;
             on_scale(i, f);
             for j in 0..n {
-                m[i * n + j] /= f;
-                m[j * n + i] *= f;
+                m[j * n + i] /= f;
+                m[i * n + j] *= f;
             }
         }
     }
@@ -276,8 +279,8 @@ pub const MIN_RAY_REACH: f64 = 2.6;
 /// [`certifies_from`] from `D = I` (the tests; the checks carry a
 /// [`Balance`] from one Jacobian to the next).
 #[cfg(test)]
-pub(crate) fn certifies(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64) -> bool {
-    certifies_from(n, a, dt, &mut Balance::default())
+pub(crate) fn certifies(n: usize, a: &[f64], ld: usize, dt: f64) -> bool {
+    certifies_from(n, a, ld, dt, &mut Balance::default())
 }
 
 /// The balancing `D` of the last Jacobian [`certifies_from`] looked at
@@ -285,12 +288,32 @@ pub(crate) fn certifies(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64) -> b
 /// along a trajectory are alike, so their balancings are too, and a warm
 /// start saves sweeps. Any `D` gives a valid bound, so the
 /// start never changes what a certificate means, only how soon it is
-/// found. The default is `D = I`, of the size of the first matrix.
+/// found. The default is `D = I`, of the size of the first matrix. It
+/// also holds the certificate's buffers, so a check allocates them once.
 #[derive(Default)]
-pub(crate) struct Balance(Vec<f64>);
+pub(crate) struct Balance {
+    /// `d_i`.
+    d: Vec<f64>,
+    /// `1 / d_i`.
+    inv: Vec<f64>,
+    /// `D^-1 |A| D`, column-major.
+    m: Vec<f64>,
+    /// Its row sums.
+    sums: Vec<f64>,
+}
+
+impl Balance {
+    /// A start from the given `d_i` (powers of two).
+    #[cfg(test)]
+    fn from_d(d: Vec<f64>) -> Self {
+        Self { d, ..Self::default() }
+    }
+}
 
 /// A sufficient condition, without eigenvalues, for `dt` to be within the
-/// bound of every mode of the `n x n` matrix `a(i, j)`: every eigenvalue
+/// bound of every mode of the `n x n` matrix `A` (column-major in `a`
+/// with leading dimension `ld`: `a_ij = a[j * ld + i]`, as nalgebra
+/// stores it, so a leading block is read in place): every eigenvalue
 /// has a modulus at most `||D^-1 A D||_inf` for any diagonal `D`, so if
 /// `dt` times that norm is at most [`MIN_RAY_REACH`] no decaying mode
 /// limits `dt`. `D` balances the row and column norms (Parlett and
@@ -300,77 +323,110 @@ pub(crate) struct Balance(Vec<f64>);
 /// certified, not refused) for NaN entries or a norm too large; the caller
 /// then computes the eigenvalues. The balancing starts from `d` and is
 /// left there for the next matrix.
-pub(crate) fn certifies_from(n: usize, a: impl Fn(usize, usize) -> f64, dt: f64, d: &mut Balance) -> bool {
-    let d = &mut d.0;
+#[inline(always)]
+pub(crate) fn certifies_from(n: usize, a: &[f64], ld: usize, dt: f64, balance: &mut Balance) -> bool {
+    debug_assert!(
+        n <= ld && a.len() >= n.saturating_sub(1) * ld + n,
+        "a holds an n x n block"
+    );
+    let Balance { d, inv, m, sums } = balance;
     if d.len() != n {
         // A first matrix, or one of another size: D = I.
         *d = vec![1.0; n];
     }
     // D^-1 |A| D: entry (i, j) times d_j / d_i, exact (powers of two).
-    let mut m = scaled(n, &a, d);
-    if m.iter().any(|x| !x.is_finite()) {
+    if !scaled(n, a, ld, d, inv, m) {
         // A start that overflowed (or NaN entries): from D = I once more.
         d.fill(1.0);
-        m = scaled(n, &a, d);
-        if m.iter().any(|x| !x.is_finite()) {
+        if !scaled(n, a, ld, d, inv, m) {
             return false;
         }
     }
     // The sums round; a relative margin far above their error keeps the
-    // condition sufficient.
-    let holds = |m: &[f64]| {
-        let norm = (0..n)
-            .map(|i| m[i * n..(i + 1) * n].iter().sum::<f64>())
-            .fold(0.0, f64::max);
+    // condition sufficient. Row sums column by column: each row's terms
+    // in the order j = 0, 1, ... as a row's own sum would take them.
+    let mut holds = |m: &[f64]| {
+        sums.clear();
+        sums.resize(n, 0.0);
+        for column in m.chunks_exact(n) {
+            for (s, &x) in sums.iter_mut().zip(column) {
+                *s += x;
+            }
+        }
+        let norm = sums.iter().copied().fold(0.0, f64::max);
         norm * (1.0 + 1e-9) * dt <= MIN_RAY_REACH
     };
     for _sweep in 0..20 {
-        if holds(&m) {
+        if holds(m) {
             return true;
         }
-        if balance_sweep(n, &mut m, |i, f| d[i] *= f) {
+        if balance_sweep(n, m, |i, f| d[i] *= f) {
             break;
         }
     }
-    holds(&m)
+    holds(m)
 }
 
-/// `D^-1 |A| D` of [`certifies_from`], row-major: entry `(i, j)` is
-/// `|a_ij| d_j / d_i`. The `d` are powers of two, so the quotient is an
-/// exact scaling, and so is the product with `1 / d_i` when that
-/// reciprocal is exact: the same correctly rounded value, for a
-/// multiplication in place of a division per entry (a division per row
-/// when `1 / d_i` is not exact, at an extreme `d_i`).
-fn scaled(n: usize, a: &impl Fn(usize, usize) -> f64, d: &[f64]) -> Vec<f64> {
-    let mut m = Vec::with_capacity(n * n);
-    for (i, &di) in d.iter().enumerate().take(n) {
-        let inv = 1.0 / di;
-        let exact = inv.is_finite() && inv * di == 1.0;
-        for (j, &dj) in d.iter().enumerate().take(n) {
-            let x = a(i, j).abs() * dj;
-            m.push(if exact { x * inv } else { x / di });
+/// `D^-1 |A| D` of [`certifies_from`] into `m`, column-major: entry
+/// `(i, j)` is `|a_ij| d_j / d_i`. The `d` are powers of two, so the
+/// quotient is an exact scaling, and so is the product with `1 / d_i`
+/// when every such reciprocal is exact: the same correctly rounded value,
+/// for a multiplication in place of a division per entry (divisions
+/// when some `1 / d_i` is not exact, at an extreme `d_i`). Returns
+/// whether every entry is finite.
+#[inline(always)]
+fn scaled(n: usize, a: &[f64], ld: usize, d: &[f64], inv: &mut Vec<f64>, m: &mut Vec<f64>) -> bool {
+    inv.clear();
+    inv.extend(d.iter().map(|&di| 1.0 / di));
+    let exact = d
+        .iter()
+        .zip(inv.iter())
+        .all(|(&di, &r)| r.is_finite() && r * di == 1.0);
+    // Every entry is written: no clearing, and slices of length n so the
+    // loops run without bounds checks.
+    m.resize(n * n, 0.0);
+    let inv = &inv[..n];
+    for (j, &dj) in d.iter().enumerate().take(n) {
+        let column = &a[j * ld..j * ld + n];
+        let out = &mut m[j * n..(j + 1) * n];
+        if exact {
+            for i in 0..n {
+                out[i] = column[i].abs() * dj * inv[i];
+            }
+        } else {
+            for i in 0..n {
+                out[i] = column[i].abs() * dj / d[i];
+            }
         }
     }
-    m
+    // Without an early exit, so the test runs a vector at a time.
+    m.iter().fold(true, |all, x| all & x.is_finite())
 }
 
 /// The linearised loop of `controller` on `sc` at every point the bound
 /// looks at: `visit(t, phase, a)` with `t` NaN for the initial state.
+#[inline(always)]
 fn for_each_jacobian(sc: &Scenario, controller: &ControllerSpec, mut visit: impl FnMut(f64, usize, &M9)) {
     let law = controller.law();
     let nominal = sc.nominal_plant();
     let gamma = law.filter();
     let samples = 16;
-    let points = std::iter::once((f64::NAN, V3::from(sc.initial.q))).chain((0..=samples).map(|i| {
-        let t = sc.t_final * i as f64 / samples as f64;
-        (t, sc.trajectory.sample(t).q)
-    }));
     let phases = sc.plant_phases();
     // In measured mode the law runs in discrete time with a held output:
     // RK4 then only integrates the plant and the filter, so only their
     // own modes bound the step (the sampled loop's stability is physics).
     let measured = sc.measurement.mode == crate::measurement::Mode::Measured;
-    for (t, q) in points {
+    // Point 0 the initial state, then the reference at i t_f / samples (a
+    // loop, not an iterator chain: the chain's `or_else` was left out of
+    // line, so the reference's sines ran on the baseline under `Arch`).
+    for point in 0..samples + 2 {
+        let (t, q) = match point {
+            0 => (f64::NAN, V3::from(sc.initial.q)),
+            i => {
+                let t = sc.t_final * (i - 1) as f64 / samples as f64;
+                (t, sc.trajectory.sample(t).q)
+            }
+        };
         let gains = if measured {
             LinearGains {
                 kp: M3::zeros(),
@@ -400,20 +456,45 @@ pub fn step_bound(sc: &Scenario, controller: &ControllerSpec) -> StepBound {
 /// `dt` needs no eigenvalues; the others are solved as in [`step_bound`],
 /// and a refusal reports the full bound, so the answer and the message
 /// are [`step_bound`]'s, only cheaper when `dt` is well inside.
+///
+/// The certificates run on the best instruction set ([`Arch`]): the
+/// reference's sines are [`crate::trig::sin_cos`], whose fused
+/// multiply-adds are calls into compiler-builtins on the baseline, and the
+/// scaled matrices' loops run four entries at a time. A boolean per
+/// point, so the answer is the same on every set.
 pub fn check_step(sc: &Scenario, controller: &ControllerSpec, dt: f64) -> Result<()> {
-    let filtered = controller.law().filter().is_some();
-    let n = if filtered { 9 } else { 6 };
-    let mut seen = StepBound::unbounded(filtered);
-    let mut balance = Balance::default();
-    for_each_jacobian(sc, controller, |t, phase, a| {
-        if !certifies_from(n, |i, j| a[(i, j)], dt, &mut balance) {
-            seen.lower_by(eigenvalues(a, filtered), t, phase);
-        }
-    });
+    let seen = Arch::active().dispatch(Certify { sc, controller, dt });
     if seen.admit(dt).is_ok() {
         return Ok(());
     }
     step_bound(sc, controller).admit(dt).map(|_| ())
+}
+
+/// [`check_step`]'s pass over the Jacobians: the bound of the points no
+/// certificate admitted `dt` at (unbounded if all were).
+struct Certify<'a> {
+    sc: &'a Scenario,
+    controller: &'a ControllerSpec,
+    dt: f64,
+}
+
+impl pulp::WithSimd for Certify<'_> {
+    type Output = StepBound;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> StepBound {
+        let Self { sc, controller, dt } = self;
+        let filtered = controller.law().filter().is_some();
+        let n = if filtered { 9 } else { 6 };
+        let mut seen = StepBound::unbounded(filtered);
+        let mut balance = Balance::default();
+        for_each_jacobian(sc, controller, |t, phase, a| {
+            if !certifies_from(n, a.as_slice(), 9, dt, &mut balance) {
+                seen.lower_by(eigenvalues(a, filtered), t, phase);
+            }
+        });
+        seen
+    }
 }
 
 #[cfg(test)]
@@ -432,12 +513,16 @@ mod tests {
         let entries = [5e-324, -1e-300, 0.3, -7.0, 1e5, -1e300, f64::MAX];
         for w in ds.windows(3) {
             let a = |i: usize, j: usize| entries[(3 * i + j) % entries.len()];
-            let m = scaled(3, &a, w);
+            // Column-major, as certifies_from reads it.
+            let stored: Vec<f64> = (0..9).map(|k| a(k % 3, k / 3)).collect();
+            let (mut inv, mut m) = (Vec::new(), Vec::new());
+            let finite = scaled(3, &stored, 3, w, &mut inv, &mut m);
+            assert_eq!(finite, m.iter().all(|x| x.is_finite()), "d = {w:?}");
             for i in 0..3 {
                 for j in 0..3 {
                     let want = a(i, j).abs() * w[j] / w[i];
                     assert_eq!(
-                        m[3 * i + j].to_bits(),
+                        m[3 * j + i].to_bits(),
                         want.to_bits(),
                         "d = {w:?}, entry ({i}, {j})"
                     );
@@ -506,15 +591,15 @@ mod tests {
             // Warm starts as check_step carries them, and one far off
             // (ratios of 2^60 between the d_i): any start stays sufficient.
             let mut warm = Balance::default();
-            let skewed = || Balance((0..n).map(|i| 2f64.powi(30 * (i as i32 % 3 - 1))).collect());
+            let skewed = || Balance::from_d((0..n).map(|i| 2f64.powi(30 * (i as i32 % 3 - 1))).collect());
             for_each_jacobian(&sc, &c, |_, _, a| {
                 let exact = StepBound::unbounded(filtered);
                 let mut exact = exact;
                 exact.lower_by(eigenvalues(a, filtered), f64::NAN, 0);
                 for dt in [1e-6, 1e-5, 1e-4, 1e-3, 1e-2] {
-                    let cold = certifies(n, |i, j| a[(i, j)], dt);
-                    let warmed = certifies_from(n, |i, j| a[(i, j)], dt, &mut warm);
-                    let far = certifies_from(n, |i, j| a[(i, j)], dt, &mut skewed());
+                    let cold = certifies(n, a.as_slice(), 9, dt);
+                    let warmed = certifies_from(n, a.as_slice(), 9, dt, &mut warm);
+                    let far = certifies_from(n, a.as_slice(), 9, dt, &mut skewed());
                     for (start, ok) in [("cold", cold), ("warm", warmed), ("skewed", far)] {
                         assert!(
                             !ok || dt <= exact.max_dt,
@@ -523,8 +608,8 @@ mod tests {
                         );
                     }
                 }
-                certified_all &= certifies(n, |i, j| a[(i, j)], 1e-4);
-                certified_all &= certifies_from(n, |i, j| a[(i, j)], 1e-4, &mut warm);
+                certified_all &= certifies(n, a.as_slice(), 9, 1e-4);
+                certified_all &= certifies_from(n, a.as_slice(), 9, 1e-4, &mut warm);
             });
             assert!(certified_all, "{name}: dt = 1e-4 not certified (bound {bound})");
             for dt in [0.5 * bound, 0.999 * bound, bound, 1.001 * bound, 2.0 * bound] {
@@ -535,8 +620,53 @@ mod tests {
                 );
             }
         }
-        let nan = |_: usize, _: usize| f64::NAN;
-        assert!(!certifies(3, nan, 1e-9));
+        assert!(!certifies(3, &[f64::NAN; 9], 3, 1e-9));
+    }
+
+    /// The certificates run on the best SIMD level ([`Certify`]); each
+    /// level gives the same answers: for every law, steps around its bound
+    /// and the paper's, on the paper's robot and on the extreme gears of
+    /// `extreme_gears_bound_agrees_with_the_certificate`, the same
+    /// admitted steps and (for a refusal) the same message.
+    #[test]
+    fn every_simd_level_admits_the_same_steps() {
+        use crate::simd::{self, Level};
+        let _forcing = simd::tests::FORCING.lock().unwrap_or_else(|e| e.into_inner());
+        let before = simd::active();
+        let mut extreme = Scenario::paper();
+        extreme
+            .set_params(&[
+                ("actuator.gear", &[9e-300, 8e-300, 1e-300]),
+                ("actuator.dm", &[0.0, 0.0, 0.0]),
+                ("t_final", &[0.01]),
+            ])
+            .unwrap();
+        let answers = |level: Level| -> Vec<std::result::Result<(), String>> {
+            simd::force(level).unwrap();
+            let mut out = Vec::new();
+            for sc in [Scenario::paper(), extreme.clone()] {
+                for (_, c) in crate::controllers::kernel_laws() {
+                    let bound = step_bound(&sc, &c).max_dt;
+                    for dt in [
+                        1e-4,
+                        0.5 * bound,
+                        0.999 * bound,
+                        bound,
+                        1.001 * bound,
+                        2.0 * bound,
+                    ] {
+                        out.push(check_step(&sc, &c, dt).map_err(|e| e.to_string()));
+                    }
+                }
+            }
+            out
+        };
+        let base = answers(Level::Baseline);
+        assert!(base.iter().any(|a| a.is_ok()) && base.iter().any(|a| a.is_err()));
+        for level in [Level::V3].into_iter().filter(|l| l.available()) {
+            assert_eq!(answers(level), base, "{level}");
+        }
+        simd::force(before).unwrap();
     }
 
     #[test]

@@ -73,7 +73,7 @@ impl Trajectory {
     }
 
     /// Position, velocity and acceleration at `t`.
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, t: f64) -> RefSample {
         let k = self.terms();
         let mut out = RefSample {

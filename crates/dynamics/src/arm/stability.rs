@@ -61,7 +61,7 @@ pub fn check_step(sc: &ArmScenario, law: &ArmLaw, dt: f64) -> Result<()> {
     let mut seen = StepBound::unbounded(law.filter().is_some());
     let mut balance = Balance::default();
     for_each_jacobian(sc, law, |t, phase, a| {
-        if !certifies_from(a.nrows(), |i, j| a[(i, j)], dt, &mut balance) {
+        if !certifies_from(a.nrows(), a.as_slice(), a.nrows(), dt, &mut balance) {
             seen.lower_by(dense_eigenvalues(a.clone()), t, phase);
         }
     });
