@@ -732,16 +732,21 @@ def targets(rows: list[dict[str, Any]], big: int, ncpu: int) -> list[dict[str, A
             1000.0,
         ),
     ]
+    # The share is of a 2 s batch: the validation's time (which
+    # does not depend on the horizon) against itself plus the run alone of
+    # a 2 s batch at the measured rate per sim-step.
     small = min(r["batch"] for r in rows if r["implementation"] == "pidsmc batch, no check")
+    validate = find(rows, "pidsmc validate_batch", small, 1)
+    run_ns = ns("pidsmc batch, no check", small, 1)
+    share = None
+    if validate is not None and validate["median_s"] is not None and run_ns is not None:
+        run_2s = run_ns * 1e-9 * small * round(2.0 / DT)
+        share = validate["median_s"] / (validate["median_s"] + run_2s)
     rows_out.append(
         target(
-            f"step-size bound and validation, B={small}, 1 thread: share of the batch's time"
+            f"step-size bound and validation, B={small}, 1 thread: share of a 2 s batch's time"
             " <= 0.02",
-            None
-            if ns("pidsmc batch", small, 1) is None
-            else 1.0
-            - (ns("pidsmc batch, no check", small, 1) or 0.0)
-            / (ns("pidsmc batch", small, 1) or 1.0),
+            share,
             0.02,
             True,
         )
@@ -874,6 +879,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             cases.append(pidsmc_case("pidsmc batch", b, threads, run))
     run = functools.partial(pidsmc_batch, bench.masses(batches[0]), 1, False)
     cases.append(pidsmc_case("pidsmc batch, no check", batches[0], 1, run))
+
+    # The validation alone (values, the step grid and each sample's
+    # step-size bound: what validate=True adds to a batch), in the same
+    # rounds as the run alone, so the share below is of one minute's
+    # machine; its time does not grow with the horizon.
+    def pidsmc_validate(m: F64) -> F64:
+        _core.validate_batch(sc_full, "pid_smc", ["robot.mass[0]"], [m], DT, n_threads=1)
+        return np.zeros((len(m), 3))
+
+    run = functools.partial(pidsmc_validate, bench.masses(batches[0]))
+    cases.append(pidsmc_case("pidsmc validate_batch", batches[0], 1, run, compared=False))
     # The other laws, one thread (their cost per step against PID-SMC's).
     for law in ("ctc", "smc", "iosmc"):
         run = functools.partial(pidsmc_batch, bench.masses(big), 1, True, law)
@@ -975,7 +991,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     notes.append(
         "pidsmc batch rows include the per-sample validation and step-size bound "
-        "(validate=True, the default); the 'no check' row shows the run alone."
+        "(validate=True, the default); the 'no check' row shows the run alone, and the "
+        "'validate_batch' row the validation alone (its median s is what counts: it does "
+        "not grow with the horizon, so its ns/sim-step means little)."
     )
     notes.append(
         "Cases are timed round-robin, one run of each per round; 'steal' is the share of CPU "

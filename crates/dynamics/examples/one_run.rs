@@ -14,11 +14,12 @@
 //! to time `stability::step_bound` alone, `check_step` to time
 //! `stability::check_step` (what a sample's validation pays) alone, or
 //! `batch N` for `sweep::run_batch` of N samples (`robot.mass[0]` in
-//! 0.8..1.2 kg, step-size check off). Two horizons give the marginal count
+//! 0.8..1.2 kg, step-size check off), or `validate N` to time
+//! `sweep::validate_batch` of those samples (what `validate=True` adds). Two horizons give the marginal count
 //! of one RK4 step: `(I(t2) - I(t1)) / ((t2 - t1) / dt)`.
 use std::time::Instant;
 
-use dynamics::sweep::{run_batch, BatchOptions, Overrides};
+use dynamics::sweep::{run_batch, validate_batch, BatchOptions, Overrides};
 use dynamics::{simulate, ControllerSpec, Scenario, SimOptions};
 
 fn main() {
@@ -57,12 +58,25 @@ fn main() {
         println!("{name} check_step at dt = {dt:e}: {:.1} us", secs * 1e6);
         return;
     }
-    if mode == "batch" {
+    if mode == "batch" || mode == "validate" {
         let n: usize = args.next().map_or(64, |s| s.parse().expect("batch size"));
         let masses = (0..n)
             .map(|i| 0.8 + 0.4 * i as f64 / (n.max(2) - 1) as f64)
             .collect();
         let ov = Overrides::new(&sc, &["robot.mass[0]".to_string()], vec![masses], n).expect("overrides");
+        if mode == "validate" {
+            let reps = 20;
+            let start = Instant::now();
+            for _ in 0..reps {
+                validate_batch(std::hint::black_box(&sc), &controller, &ov, dt, None).expect("valid");
+            }
+            let secs = start.elapsed().as_secs_f64() / reps as f64;
+            println!(
+                "{name} validate_batch {n}: {:.1} us per sample",
+                secs * 1e6 / n as f64
+            );
+            return;
+        }
         let start = Instant::now();
         let rows = run_batch(&sc, &controller, &ov, &BatchOptions::new(dt).with_check(false));
         let secs = start.elapsed().as_secs_f64();

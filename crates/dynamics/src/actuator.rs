@@ -68,10 +68,10 @@ impl Default for Actuator {
 impl Actuator {
     /// Check every parameter: `Jm`, `N`, `Kt` > 0 and `Dm` >= 0.
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        Range::Positive.check_all(&format!("{prefix}.jm"), &self.jm)?;
-        Range::NonNegative.check_all(&format!("{prefix}.dm"), &self.dm)?;
-        Range::Positive.check_all(&format!("{prefix}.gear"), &self.gear)?;
-        Range::Positive.check_all(&format!("{prefix}.kt"), &self.kt)?;
+        Range::Positive.check_all(format_args!("{prefix}.jm"), &self.jm)?;
+        Range::NonNegative.check_all(format_args!("{prefix}.dm"), &self.dm)?;
+        Range::Positive.check_all(format_args!("{prefix}.gear"), &self.gear)?;
+        Range::Positive.check_all(format_args!("{prefix}.kt"), &self.kt)?;
         for (i, &u) in self.u_max.iter().enumerate() {
             if u.is_nan() || u <= 0.0 {
                 return Err(crate::error::Error::InvalidValue {

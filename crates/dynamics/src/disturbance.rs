@@ -57,11 +57,11 @@ impl Disturbance {
                 ("phase", self.phase.len(), 1, "(K,)"),
             ],
         )?;
-        Range::Finite.check_all(&format!("{prefix}.scale"), &[self.scale])?;
-        Range::NonNegative.check_all(&format!("{prefix}.t_on"), &self.t_on)?;
-        Range::Finite.check_all(&format!("{prefix}.amplitude"), &self.amplitude)?;
-        Range::Finite.check_all(&format!("{prefix}.omega"), &self.omega)?;
-        Range::Finite.check_all(&format!("{prefix}.phase"), &self.phase)
+        Range::Finite.check_all(format_args!("{prefix}.scale"), &[self.scale])?;
+        Range::NonNegative.check_all(format_args!("{prefix}.t_on"), &self.t_on)?;
+        Range::Finite.check_all(format_args!("{prefix}.amplitude"), &self.amplitude)?;
+        Range::Finite.check_all(format_args!("{prefix}.omega"), &self.omega)?;
+        Range::Finite.check_all(format_args!("{prefix}.phase"), &self.phase)
     }
 
     /// Torque of the terms switched on, at time `t`. `active(k)` says

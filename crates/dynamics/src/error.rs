@@ -494,8 +494,11 @@ impl Range {
     }
 
     /// Check every element of `data`, naming a failure `name[i]` (or `name`
-    /// for a single value).
-    pub(crate) fn check_all(self, name: &str, data: &[f64]) -> Result<()> {
+    /// for a single value). The name is only written out on a failure, so
+    /// a caller passes `format_args!(...)`, not a `String`: a sample's
+    /// validation had spent a sixth of its time formatting the names of
+    /// values that were fine.
+    pub(crate) fn check_all(self, name: impl std::fmt::Display, data: &[f64]) -> Result<()> {
         for (i, &v) in data.iter().enumerate() {
             self.check(
                 || {

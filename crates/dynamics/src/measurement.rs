@@ -95,9 +95,9 @@ impl Default for Measurement {
 impl Measurement {
     /// Check ranges: `noise_std >= 0`, `sample_time, bandwidth > 0`.
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        Range::NonNegative.check_all(&format!("{prefix}.noise_std"), &self.noise_std)?;
-        Range::Positive.check_all(&format!("{prefix}.sample_time"), &[self.sample_time])?;
-        Range::Positive.check_all(&format!("{prefix}.bandwidth"), &[self.bandwidth])
+        Range::NonNegative.check_all(format_args!("{prefix}.noise_std"), &self.noise_std)?;
+        Range::Positive.check_all(format_args!("{prefix}.sample_time"), &[self.sample_time])?;
+        Range::Positive.check_all(format_args!("{prefix}.bandwidth"), &[self.bandwidth])
     }
 }
 

@@ -95,11 +95,11 @@ impl Scara {
     /// Check every parameter is in range: masses, lengths, `d33_coeff` > 0;
     /// friction >= 0.
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        Range::Positive.check_all(&format!("{prefix}.mass"), &self.mass)?;
-        Range::Positive.check_all(&format!("{prefix}.length"), &self.length)?;
-        Range::Positive.check_all(&format!("{prefix}.d33_coeff"), &[self.d33_coeff])?;
-        Range::NonNegative.check_all(&format!("{prefix}.viscous"), &self.viscous)?;
-        Range::NonNegative.check_all(&format!("{prefix}.coulomb"), &self.coulomb)?;
+        Range::Positive.check_all(format_args!("{prefix}.mass"), &self.mass)?;
+        Range::Positive.check_all(format_args!("{prefix}.length"), &self.length)?;
+        Range::Positive.check_all(format_args!("{prefix}.d33_coeff"), &[self.d33_coeff])?;
+        Range::NonNegative.check_all(format_args!("{prefix}.viscous"), &self.viscous)?;
+        Range::NonNegative.check_all(format_args!("{prefix}.coulomb"), &self.coulomb)?;
         Ok(())
     }
 

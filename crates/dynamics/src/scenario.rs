@@ -284,10 +284,10 @@ impl Scenario {
         }
         let n = on_grid("t_final", self.t_final, dt)?;
         for (i, &t) in self.events.time.iter().enumerate() {
-            on_grid(&format!("events.time[{i}]"), t, dt)?;
+            on_grid(format_args!("events.time[{i}]"), t, dt)?;
         }
         for (i, &t) in self.disturbance.t_on.iter().enumerate() {
-            on_grid(&format!("disturbance.t_on[{i}]"), t, dt)?;
+            on_grid(format_args!("disturbance.t_on[{i}]"), t, dt)?;
         }
         if self.measurement.mode == Mode::Measured {
             if self.measurement.sample_time < dt {
@@ -328,10 +328,11 @@ pub fn grid_step(t: f64, dt: f64) -> Option<usize> {
 }
 
 /// Step index of `t` on the grid of `dt` ([`grid_step`]), or an error
-/// naming `path` with the nearest time on the grid.
-pub fn on_grid(path: &str, t: f64, dt: f64) -> Result<usize> {
+/// naming `path` with the nearest time on the grid (`path` is written out
+/// only then: pass `format_args!`, as [`crate::error::Range::check_all`]).
+pub fn on_grid(path: impl std::fmt::Display, t: f64, dt: f64) -> Result<usize> {
     grid_step(t, dt).ok_or_else(|| Error::OffGrid {
-        path: path.into(),
+        path: path.to_string(),
         time: t,
         dt,
         nearest: (t / dt).round() * dt,

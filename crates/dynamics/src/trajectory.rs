@@ -67,9 +67,9 @@ impl Trajectory {
             ("omega", &self.omega),
             ("phase", &self.phase),
         ] {
-            Range::Finite.check_all(&format!("{prefix}.{name}"), v)?;
+            Range::Finite.check_all(format_args!("{prefix}.{name}"), v)?;
         }
-        Range::Finite.check_all(&format!("{prefix}.offset"), &self.offset)
+        Range::Finite.check_all(format_args!("{prefix}.offset"), &self.offset)
     }
 
     /// Position, velocity and acceleration at `t`.
