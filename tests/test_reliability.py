@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
 import sys
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -163,6 +165,33 @@ def test_n_threads_beyond_the_bound_is_refused_before_any_thread() -> None:
     assert len(df) == 2
 
 
+def _batch_iae(threads: int) -> list[list[float]]:
+    out = _core.run_batch(
+        SC, "smc", ["robot.mass[0]"], [np.linspace(0.9, 1.1, 4)], n_threads=threads
+    )
+    iae: list[list[float]] = np.asarray(out["iae"]).tolist()
+    return iae
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="fork is the default start method on Linux")
+def test_the_kept_worker_pool_serves_later_calls_and_a_forked_child() -> None:
+    # A batch call keeps its rayon pool for the next one with the same
+    # n_threads (crates/pidsmc-py/src/pools.rs). A child forked after that
+    # (multiprocessing's default here) inherits the pool but not its
+    # threads: its calls must build their own, not wait on threads that
+    # do not exist. Same rows whatever the count or the process.
+    ref = {t: _batch_iae(t) for t in (2, 1)}
+    assert _batch_iae(2) == ref[2] == ref[1] and _batch_iae(1) == ref[1]
+    ctx = multiprocessing.get_context("fork")
+    with warnings.catch_warnings():
+        # Python 3.12+ warns that forking a process with threads may
+        # deadlock: the very case this test makes sure does not.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        with ctx.Pool(1) as workers:
+            for t in (2, 1, 2):
+                assert workers.apply_async(_batch_iae, (t,)).get(timeout=120) == ref[t]
+
+
 # --------------------------------------------------------------------------
 # 4. Sizes
 
@@ -275,7 +304,9 @@ def test_ctrl_c_stops_a_short_horizon_sweep_fast_and_keeps_finished_samples(
 
 def test_ctrl_c_stops_a_validation_fast() -> None:
     sc = pidsmc.paper_scenario()
-    cols: list[Any] = [np.linspace(0.8, 1.2, 40_000)]  # some 6 s of checks on two cores
+    # Some 2.3 s of checks on two cores (about 11.5 us each on AVX2; 40,000
+    # had been enough at 45 us, and finished before the signal came at 11).
+    cols: list[Any] = [np.linspace(0.8, 1.2, 400_000)]
     started = threading.Event()
     with _sigint_after(started, 0.3) as fired:
         started.set()

@@ -52,7 +52,7 @@ struct Prepared {
     spec: dynamics::ControllerSpec,
     dt: f64,
     overrides: Overrides,
-    pool: rayon::ThreadPool,
+    pool: std::sync::Arc<rayon::ThreadPool>,
     seed: u64,
 }
 
@@ -123,10 +123,7 @@ fn prepare(
             ))
         }
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let pool = crate::pools::pool(threads).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
     Ok(Prepared {
         spec,
         dt,

@@ -7,6 +7,7 @@ mod controllers;
 mod convert;
 mod errors;
 mod interrupt;
+mod pools;
 mod robot_model;
 mod scenario;
 mod simulate;
