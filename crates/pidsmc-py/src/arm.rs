@@ -129,14 +129,14 @@ pub fn run(
     record_every: usize,
     seed: u64,
 ) -> PyResult<ArmOutput> {
-    let (out, stopped) = crate::interrupt::enter(py, |stop| {
+    let (out, stopped) = crate::interrupt::enter_alone(py, |stop| {
         let interrupt = || stop.load(std::sync::atomic::Ordering::Relaxed);
         let mut opts = SimOptions::new(dt);
         opts.record_every = record_every;
         opts.seed = seed;
         opts.interrupt = Some(&interrupt);
         simulate_arm(sc, spec, &opts)
-    });
+    })?;
     if stopped {
         return Err(crate::interrupt::interrupted("simulate"));
     }

@@ -52,7 +52,7 @@ struct Prepared {
     spec: dynamics::ControllerSpec,
     dt: f64,
     overrides: Overrides,
-    pool: std::sync::Arc<rayon::ThreadPool>,
+    pool: crate::pools::Lease,
     seed: u64,
 }
 
@@ -123,7 +123,8 @@ fn prepare(
             ))
         }
     };
-    let pool = crate::pools::pool(threads).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let pool =
+        crate::pools::lease(threads).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
     Ok(Prepared {
         spec,
         dt,
@@ -171,7 +172,7 @@ pub fn validate_batch<'py>(
 ) -> PyResult<()> {
     let base = Base::of(scenario)?;
     let p = prepare(py, base, controller, paths, columns, dt, n_threads, None)?;
-    let (checked, stopped) = enter(py, |stop| {
+    let (checked, stopped) = enter(py, &p.pool, |stop| {
         let interrupt = || stop.load(Ordering::Relaxed);
         p.pool.install(|| validate_any(base, &p, Some(&interrupt)))
     });
@@ -244,7 +245,7 @@ pub fn run_batch<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let base = Base::of(scenario)?;
     let p = prepare(py, base, controller, paths, columns, dt, n_threads, seed)?;
-    let (result, stopped) = enter(py, |stop| {
+    let (result, stopped) = enter(py, &p.pool, |stop| {
         let interrupt = || stop.load(Ordering::Relaxed);
         p.pool.install(|| {
             if validate {

@@ -277,14 +277,14 @@ pub fn simulate(
         );
         PyErr::warn(py, &category, &std::ffi::CString::new(msg)?, 1)?;
     }
-    let (out, stopped) = crate::interrupt::enter(py, |stop| {
+    let (out, stopped) = crate::interrupt::enter_alone(py, |stop| {
         let interrupt = || stop.load(std::sync::atomic::Ordering::Relaxed);
         let mut opts = SimOptions::new(dt);
         opts.record_every = record_every;
         opts.interrupt = Some(&interrupt);
         opts.seed = seed;
         dynamics::simulate(sc, &spec, &opts)
-    });
+    })?;
     if stopped {
         return Err(crate::interrupt::interrupted("simulate"));
     }
