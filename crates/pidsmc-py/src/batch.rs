@@ -139,10 +139,13 @@ fn prepare(
 pub const THREADS_PER_CPU: usize = 4;
 
 /// The largest `n_threads` accepted: [`THREADS_PER_CPU`] x the CPUs this
-/// process may use.
+/// process may use, as counted at its first call (the count reads the
+/// cgroup's CPU quota from files, some 20 us that every batch call had
+/// paid; rayon's default thread count is fixed the same way).
 #[pyfunction]
 pub fn max_threads() -> usize {
-    THREADS_PER_CPU * std::thread::available_parallelism().map_or(1, |n| n.get())
+    static CPUS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    THREADS_PER_CPU * *CPUS.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }
 
 fn sample_error(py: Python<'_>, e: dynamics::sweep::SampleError) -> PyResult<PyErr> {
