@@ -174,12 +174,12 @@ def _batch_iae(threads: int) -> list[list[float]]:
 
 
 @pytest.mark.skipif(sys.platform != "linux", reason="fork is the default start method on Linux")
-def test_the_kept_worker_pool_serves_later_calls_and_a_forked_child() -> None:
-    # A batch call keeps its rayon pool for the next one with the same
+def test_a_lent_worker_pool_serves_later_calls_and_a_forked_child() -> None:
+    # A batch call gives its rayon pool back for the next one with the same
     # n_threads (crates/pidsmc-py/src/pools.rs). A child forked after that
-    # (multiprocessing's default here) inherits the pool but not its
-    # threads: its calls must build their own, not wait on threads that
-    # do not exist. Same rows whatever the count or the process.
+    # (multiprocessing's default here) inherits the idle pools but not
+    # their threads: its calls must build their own, not wait on threads
+    # that do not exist. Same rows whatever the count or the process.
     ref = {t: _batch_iae(t) for t in (2, 1)}
     assert _batch_iae(2) == ref[2] == ref[1] and _batch_iae(1) == ref[1]
     ctx = multiprocessing.get_context("fork")
