@@ -15,8 +15,9 @@
 //! `stability::check_step` (what a sample's validation pays) alone, or
 //! `batch N` for `sweep::run_batch` of N samples (`robot.mass[0]` in
 //! 0.8..1.2 kg, step-size check off), or `validate N` to time
-//! `sweep::validate_batch` of those samples (what `validate=True` adds). Two horizons give the marginal count
-//! of one RK4 step: `(I(t2) - I(t1)) / ((t2 - t1) / dt)`.
+//! `sweep::validate_batch` of those samples (what `validate=True` adds).
+//! Two horizons give the marginal count of one RK4 step:
+//! `(I(t2) - I(t1)) / ((t2 - t1) / dt)`.
 use std::time::Instant;
 
 use dynamics::sweep::{run_batch, validate_batch, BatchOptions, Overrides};

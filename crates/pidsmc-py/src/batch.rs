@@ -123,8 +123,7 @@ fn prepare(
             ))
         }
     };
-    let pool =
-        crate::pools::lease(threads).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let pool = crate::pools::lease(threads)?;
     Ok(Prepared {
         spec,
         dt,
@@ -140,8 +139,8 @@ pub const THREADS_PER_CPU: usize = 4;
 
 /// The largest `n_threads` accepted: [`THREADS_PER_CPU`] x the CPUs this
 /// process may use, as counted at its first call (the count reads the
-/// cgroup's CPU quota from files, some 20 us that every batch call had
-/// paid; rayon's default thread count is fixed the same way).
+/// cgroup's CPU quota from files, about 70 us here that every batch call
+/// had paid; rayon's default thread count is fixed the same way).
 #[pyfunction]
 pub fn max_threads() -> usize {
     static CPUS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();

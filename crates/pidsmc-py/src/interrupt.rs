@@ -64,8 +64,7 @@ pub fn enter_alone<T: Send>(
     py: Python<'_>,
     work: impl FnOnce(&AtomicBool) -> T + Send,
 ) -> PyResult<(T, bool)> {
-    let pool =
-        crate::pools::lease(1).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let pool = crate::pools::lease(1)?;
     Ok(enter(py, &pool, work))
 }
 

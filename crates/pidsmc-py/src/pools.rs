@@ -19,7 +19,8 @@
 
 use std::sync::Mutex;
 
-use rayon::{ThreadPool, ThreadPoolBuildError, ThreadPoolBuilder};
+use pyo3::PyResult;
+use rayon::{ThreadPool, ThreadPoolBuilder};
 
 /// How many idle pools are kept (each holds sleeping threads).
 const KEEP: usize = 4;
@@ -77,8 +78,9 @@ impl Drop for Lease {
 
 /// A pool of `threads` workers (0: rayon's default, `RAYON_NUM_THREADS`
 /// or one per CPU, as it was when the pool was built): an idle one if
-/// there is one, else a new one.
-pub fn lease(threads: usize) -> Result<Lease, ThreadPoolBuildError> {
+/// there is one, else a new one (a `RuntimeError` if its threads cannot
+/// be spawned).
+pub fn lease(threads: usize) -> PyResult<Lease> {
     let pid = std::process::id();
     let found = {
         let mut idle = idle(pid);
@@ -90,7 +92,10 @@ pub fn lease(threads: usize) -> Result<Lease, ThreadPoolBuildError> {
         Some(pool) => pool,
         // Built without the lock held, so a fork meanwhile cannot leave
         // the child a lock that nobody releases for long.
-        None => ThreadPoolBuilder::new().num_threads(threads).build()?,
+        None => ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?,
     };
     Ok(Lease {
         threads,
