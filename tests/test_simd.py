@@ -74,6 +74,32 @@ def test_every_level_gives_the_same_batch_bit_for_bit(law: str) -> None:
 
 @pytest.mark.usefixtures("restore_level")
 @pytest.mark.parametrize("law", LAWS)
+def test_every_level_gives_the_same_bits_on_any_thread_count(law: str) -> None:
+    # Issue 13's determinism rule on each level's own copy of the kernel:
+    # 13 samples (three full lane groups and a partial one) split over one
+    # and over two threads. Under PID-SMC sample 5 (a near-massless third
+    # link, with the step-size check off) diverges, so its group ends a
+    # lane early.
+    sc = pidsmc.paper_scenario().with_params({"t_final": 0.05})
+    masses = np.linspace(0.3, 0.66, 13)
+    masses[5] = 1e-3
+    kw: dict[str, Any] = {"dt": 2e-4, "validate": False, "check_stability": False}
+    results = {}
+    for level in _core._simd_levels():
+        _core._force_simd(level)
+        for n_threads in (1, 2):
+            batch = _core.run_batch(sc, law, ["robot.mass[2]"], [masses], n_threads=n_threads, **kw)
+            results[level, n_threads] = (_bits(batch), batch["status"])
+    status = results["baseline", 1][1]
+    assert status.count("ok") == len(masses) - (law == "pid_smc"), (law, status)
+    if law == "pid_smc":
+        assert status[5] == "diverged"
+    for key, got in results.items():
+        assert got == results["baseline", 1], f"{law} on {key}"
+
+
+@pytest.mark.usefixtures("restore_level")
+@pytest.mark.parametrize("law", LAWS)
 def test_a_limited_batch_equals_recorded_lone_runs_on_every_level(law: str) -> None:
     # Voltage limits run in the lane kernel; a recorded run takes the
     # general path: the two must agree bit for bit, on every level, with

@@ -1,7 +1,9 @@
 //! No heap allocation in the RK4 loop (issue 5): a counting global
 //! allocator sees the same number of allocations for a run of 30,100 steps
-//! and of 35,000 steps, for every law, for a single run and for a batch. All
-//! allocation happens in set-up (plant phases, signal generators, rows).
+//! and of 35,000 steps, for every law, for a single run and for a batch, on
+//! every SIMD level this CPU has (issue 13: each level is its own copy of
+//! the kernels). All allocation happens in set-up (plant phases, signal
+//! generators, rows).
 //!
 //! This file is its own test binary with one test, so no other test
 //! allocates concurrently.
@@ -10,6 +12,7 @@ mod common;
 
 use common::{allocations, assert_steps_do_not_allocate, Counting};
 
+use dynamics::simd::{self, Level};
 use dynamics::sweep::{run_batch, BatchOptions, Overrides};
 use dynamics::{simulate, ControllerSpec, Scenario, SimOptions};
 
@@ -20,7 +23,9 @@ static GLOBAL: Counting = Counting;
 fn rk4_loop_does_not_allocate() {
     let dt = 1e-4;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    for name in ["pid_smc", "ctc", "smc", "iosmc"] {
+    let levels = [Level::Baseline, Level::V3].into_iter().filter(|l| l.available());
+    for (level, name) in levels.flat_map(|l| ["pid_smc", "ctc", "smc", "iosmc"].map(|n| (l, n))) {
+        simd::force(level).unwrap();
         let c = ControllerSpec::by_name(name).unwrap();
         let count = |t_final: f64, measured: bool| {
             let mut sc = Scenario::paper();
@@ -44,7 +49,7 @@ fn rk4_loop_does_not_allocate() {
         for measured in [false, true] {
             // Both horizons hold every switch and the event at 3 s, so the
             // set-up is the same and only the number of steps differs.
-            let what = format!("{name} (measured {measured})");
+            let what = format!("{name} on {level} (measured {measured})");
             assert_steps_do_not_allocate(&what, 3.01, 3.5, |t| count(t, measured));
         }
     }
