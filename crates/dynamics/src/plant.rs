@@ -122,8 +122,12 @@ impl Plant {
 /// operations in the same order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantCoefficients<T = f64> {
-    /// `D11 + N1^2 Jm1`, `D12`, `D22 + N2^2 Jm2`, `D33 + N3^2 Jm3` at `cos q2 = 0`.
-    inertia_const: [T; 4],
+    /// `D11 + N1^2 Jm1`, `D12`, `D22 + N2^2 Jm2` at `cos q2 = 0`.
+    inertia_const: [T; 3],
+    /// `1 / (D33 + N3^2 Jm3)`: joint 3's inertia is constant, so its
+    /// acceleration is a product (docs/model.md section 17, "One
+    /// division").
+    inv_inertia_33: T,
     /// The `cos q2` parts of `D11` and `D12`.
     inertia_cos: [T; 2],
     /// `c11`, `c12[0]`, `c12[1]`, `c21` of [`ScaraCoefficients`].
@@ -139,7 +143,8 @@ pub struct PlantCoefficients<T = f64> {
 impl PlantCoefficients {
     fn new(k: &ScaraCoefficients, rotor: V3, damping: V3, coulomb: V3, torque_per_volt: V3) -> Self {
         Self {
-            inertia_const: [k.d11[0] + rotor[0], k.d12[0], k.d22 + rotor[1], k.d33 + rotor[2]],
+            inertia_const: [k.d11[0] + rotor[0], k.d12[0], k.d22 + rotor[1]],
+            inv_inertia_33: 1.0 / (k.d33 + rotor[2]),
             inertia_cos: [k.d11[1], k.d12[1]],
             coriolis: [k.c11, k.c12[0], k.c12[1], k.c21],
             damping: damping.into(),
@@ -154,6 +159,14 @@ impl PlantCoefficients {
         self.acceleration_of((*q).into(), (*qd).into(), (*u_f).into(), (*tau_d).into())
             .into()
     }
+
+    /// [`PlantCoefficients::acceleration`] given `(sin q2, cos q2)`, as a
+    /// run's stages take it ([`PlantCoefficients::acceleration_at`]).
+    #[inline(always)]
+    pub fn acceleration_sc(&self, sc: (f64, f64), qd: &V3, u_f: &V3, tau_d: &V3) -> V3 {
+        self.acceleration_at(sc, (*qd).into(), (*u_f).into(), (*tau_d).into())
+            .into()
+    }
 }
 
 impl<T: Lane> PlantCoefficients<T> {
@@ -164,6 +177,7 @@ impl<T: Lane> PlantCoefficients<T> {
         }
         Self {
             inertia_const: lanes(|i, j| plants[i].inertia_const[j]),
+            inv_inertia_33: T::from_lanes(|i| plants[i].inv_inertia_33),
             inertia_cos: lanes(|i, j| plants[i].inertia_cos[j]),
             coriolis: lanes(|i, j| plants[i].coriolis[j]),
             damping: lanes(|i, j| plants[i].damping[j]),
@@ -185,7 +199,7 @@ impl<T: Real> PlantCoefficients<T> {
     /// evaluates one `sin_cos` per stage.
     #[inline(always)]
     pub fn acceleration_at(&self, (s2, c2): (T, T), qd: [T; 3], u_f: [T; 3], tau_d: [T; 3]) -> [T; 3] {
-        let [a11, a12, a22, a33] = self.inertia_const;
+        let [a11, a12, a22] = self.inertia_const;
         let a11 = a11 + self.inertia_cos[0] * c2;
         let a12 = a12 + self.inertia_cos[1] * c2;
         let (c11, c12, c21) = coriolis_entries(self.coriolis, s2, qd[0], qd[1]);
@@ -200,11 +214,14 @@ impl<T: Real> PlantCoefficients<T> {
         );
         // Cramer on the 2x2 block; M + N^2 Jm is positive definite for
         // valid parameters, so det > 0 (a NaN state propagates as NaN).
+        // One division, not two: the reciprocal of det, then products
+        // (docs/model.md section 17, "One division").
         let det = a11 * a22 - a12 * a12;
+        let inv_det = T::splat(1.0) / det;
         [
-            (a22 * b[0] - a12 * b[1]) / det,
-            (a11 * b[1] - a12 * b[0]) / det,
-            b[2] / a33,
+            (a22 * b[0] - a12 * b[1]) * inv_det,
+            (a11 * b[1] - a12 * b[0]) * inv_det,
+            b[2] * self.inv_inertia_33,
         ]
     }
 }

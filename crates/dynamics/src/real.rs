@@ -366,6 +366,8 @@ pub trait Lane: Real {
     /// [`Real::sin_cos`] with its constants read from `t` (the same
     /// bits).
     fn sin_cos_with(self, t: &Self::Trig) -> (Self, Self);
+    /// Whether `|x| <= limit` in every lane (false where a lane is NaN).
+    fn all_abs_le(&self, limit: f64) -> bool;
 }
 
 impl Lane for f64 {
@@ -389,6 +391,10 @@ impl Lane for f64 {
     #[inline(always)]
     fn sin_cos_with(self, _t: &()) -> (Self, Self) {
         Real::sin_cos(self)
+    }
+    #[inline(always)]
+    fn all_abs_le(&self, limit: f64) -> bool {
+        self.abs() <= limit
     }
 }
 
@@ -421,6 +427,12 @@ impl Lane for Lanes {
             (s[i], c[i]) = crate::trig::sin_cos_in_range_with(self.0[i], &t.lane(i));
         }
         self.std_sin_cos_beyond(crate::trig::REDUCTION_LIMIT, Self(s), Self(c))
+    }
+    /// One vector compare: a non-short-circuit `&`, as
+    /// [`Real::std_sin_cos_beyond`]'s test.
+    #[inline(always)]
+    fn all_abs_le(&self, limit: f64) -> bool {
+        self.0.iter().fold(true, |ok, x| ok & (x.abs() <= limit))
     }
 }
 

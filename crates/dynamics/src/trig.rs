@@ -46,7 +46,7 @@
 //! two faithfully rounded results can differ by, so they hold on other
 //! platforms' libm too).
 
-use crate::real::Real;
+use crate::real::{Lane, Real};
 
 /// `|x|` up to which the reduction is exact (`round(|x| 2/pi) < 2^20`);
 /// beyond it `sin_cos` is the platform's.
@@ -97,6 +97,103 @@ fn fast_two_sum<T: Real>(a: T, b: T) -> (T, T) {
 pub fn sin_cos<T: Real>(x: T) -> (T, T) {
     let (sin, cos) = sin_cos_in_range(x);
     x.std_sin_cos_beyond(REDUCTION_LIMIT, sin, cos)
+}
+
+/// `|d|` up to which [`StageSines`] takes the angle sum, rad (`2^-7`):
+/// there the series below are exact to well under an ulp (the first
+/// terms left out, `d^7 / 5040` and `d^8 / 40320`, are below `2^-60`
+/// of the terms kept). An RK4 stage moves `q2` by `c h qd2` from the
+/// step's start: 1e-3 rad at `h = 1e-4` and 10 rad/s.
+pub const NEAR_LIMIT: f64 = 1.0 / 128.0;
+
+/// `(sin(q0 + d), cos(q0 + d))` from `(s0, c0) = sin_cos(q0)` by the angle
+/// sum, for `|d| <= NEAR_LIMIT` (docs/model.md section 17, "Stage sines"):
+///
+/// ```text
+/// sin(q0 + d) = s0 + (c0 sin d - s0 (1 - cos d))
+/// cos(q0 + d) = c0 - (s0 sin d + c0 (1 - cos d))
+/// ```
+///
+/// with `sin d = d + d^3 (-1/6 + d^2 / 120)` and `1 - cos d = d^2 (1/2 +
+/// d^2 (-1/24 + d^2 / 720))`, so the correction, of the size of `d`, is
+/// added to `s0` or `c0` last. Eleven multiplies and adds, against about
+/// forty for [`sin_cos`], and a chain a third as long.
+#[inline(always)]
+pub(crate) fn angle_sum<T: Real>(d: T, s0: T, c0: T) -> (T, T) {
+    let d2 = d * d;
+    let sin_d = (d * d2).mul_add(d2.mul_add(T::splat(1.0 / 120.0), T::splat(-1.0 / 6.0)), d);
+    let one_minus_cos_d = d2
+        * d2.mul_add(
+            d2.mul_add(T::splat(1.0 / 720.0), T::splat(-1.0 / 24.0)),
+            T::splat(0.5),
+        );
+    (
+        s0 + c0.mul_add(sin_d, -(s0 * one_minus_cos_d)),
+        c0 - s0.mul_add(sin_d, c0 * one_minus_cos_d),
+    )
+}
+
+/// `sin_cos(q2)` at the four stages of one RK4 step, the rule every path
+/// of a SCARA run follows (the lane kernel, alone or batched, and the
+/// general path), so they agree bit for bit: the first stage's
+/// ([`crate::real::Lane::sin_cos_with`], [`sin_cos`]'s value) directly,
+/// each later stage's by the angle sum from it ([`angle_sum`]; `d = q2 -
+/// q2_0`, the stage's move), lane by lane directly where `|d| >`
+/// [`NEAR_LIMIT`] or is not a number. One per step: [`StageSines::new`]
+/// at each step's start.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StageSines<T> {
+    /// `(q2, sin q2, cos q2)` of the step's first stage.
+    first: Option<(T, T, T)>,
+}
+
+impl<T: Lane> StageSines<T> {
+    /// Before a step's first stage.
+    #[inline(always)]
+    pub(crate) fn new() -> Self {
+        Self { first: None }
+    }
+
+    /// `(sin q2, cos q2)` of the next stage, at `q2`.
+    #[inline(always)]
+    pub(crate) fn at(&mut self, q2: T, t: &T::Trig) -> (T, T) {
+        match self.first {
+            None => {
+                let (s, c) = q2.sin_cos_with(t);
+                self.first = Some((q2, s, c));
+                (s, c)
+            }
+            Some((q0, s0, c0)) => {
+                let d = q2 - q0;
+                let near = angle_sum(d, s0, c0);
+                if d.all_abs_le(NEAR_LIMIT) {
+                    near
+                } else {
+                    beyond_near(q2, d, near, t)
+                }
+            }
+        }
+    }
+}
+
+/// [`StageSines::at`] when some lane moved more than [`NEAR_LIMIT`] (or
+/// holds NaN): those lanes' [`sin_cos`] directly, the others' angle sum.
+/// Out of line: a step that large is rare (a coarse step, a fast joint, a
+/// diverging run).
+#[cold]
+#[inline(never)]
+fn beyond_near<T: Lane>(q2: T, d: T, near: (T, T), t: &T::Trig) -> (T, T) {
+    let (s, c) = q2.sin_cos_with(t);
+    let pick = |near: T, direct: T| {
+        T::from_lanes(|i| {
+            if d.lane(i).abs() <= NEAR_LIMIT {
+                near.lane(i)
+            } else {
+                direct.lane(i)
+            }
+        })
+    };
+    (pick(near.0, s), pick(near.1, c))
 }
 
 /// [`sin_cos`] without the fallback beyond [`REDUCTION_LIMIT`]: branch
@@ -435,6 +532,106 @@ mod tests {
                         c.0[i].to_bits() == c0.to_bits() || (c.0[i].is_nan() && c0.is_nan()),
                         "cos lane {i} of {:?}",
                         x.0
+                    );
+                }
+            }
+        }
+    }
+
+    /// `sin(q0 + d)` and `cos(q0 + d)` of the exact sum `q0 + d`, from
+    /// the platform's values at its rounded sum `hi` and the first-order
+    /// term of the error `lo` (`|lo| <= ulp(hi) / 2`, so the second-order
+    /// term is far below an ulp): the reference of the angle sum.
+    fn exact_sum_sin_cos(q0: f64, d: f64) -> (f64, f64) {
+        let hi = q0 + d;
+        let lo = (q0 - hi) + d; // exact when |q0| >= |d| (Fast2Sum)
+        let (s, c) = hi.sin_cos();
+        (s + c * lo, c - s * lo)
+    }
+
+    /// The stage sines ([`StageSines`], [`angle_sum`]) against the true
+    /// `sin` and `cos` of `q0 + d` over the loop's range (`q0` in `[-4,
+    /// 4]`, the moves `|d| <= NEAR_LIMIT`, log-uniform down to 1e-12, and
+    /// zero): at most 2 ulps of the reference where `|sin|`, `|cos| >=
+    /// 2^-4`, and an absolute error below `2^-52` everywhere (the ulp of
+    /// the values near zeros of `sin` or `cos` is finer than `s0`'s and
+    /// `c0`'s own rounding, from which the sum starts). The printed
+    /// figures are what it measured.
+    #[test]
+    fn stage_sines_follow_the_exact_angle_sum() {
+        let mut rng = Rng(29);
+        let (mut worst_ulp, mut worst_abs) = (0u64, 0.0f64);
+        for k in 0..2_000_000 {
+            let q0 = if k % 1000 == 0 {
+                // Near the zeros of sin and cos.
+                (k / 1000 % 6) as f64 * std::f64::consts::FRAC_PI_2 + rng.uniform(-1e-3, 1e-3)
+            } else {
+                rng.uniform(-4.0, 4.0)
+            };
+            let mag = if k % 97 == 0 {
+                0.0
+            } else {
+                NEAR_LIMIT * 10f64.powf(rng.uniform(-10.0, 0.0))
+            };
+            let d = if rng.next() & 1 == 0 { mag } else { -mag };
+            let mut sines = StageSines::<f64>::new();
+            sines.at(q0, &());
+            let (s, c) = sines.at(q0 + d, &());
+            // What the stage sees is q0 + d rounded; its move from q0 is
+            // `(q0 + d) - q0`, exact here (Sterbenz) or nearly.
+            let moved = (q0 + d) - q0;
+            let (rs, rc) = exact_sum_sin_cos(q0, moved);
+            for (got, want) in [(s, rs), (c, rc)] {
+                worst_abs = worst_abs.max((got - want).abs());
+                if want.abs() >= 0.0625 {
+                    worst_ulp = worst_ulp.max(ulps(got, want));
+                }
+            }
+        }
+        eprintln!("stage sines: max {worst_ulp} ulp (|value| >= 2^-4), max abs error {worst_abs:e}");
+        assert!(worst_ulp <= 2, "{worst_ulp} ulp");
+        assert!(worst_abs < f64::EPSILON, "abs error {worst_abs:e}");
+    }
+
+    /// The rule lane by lane: a lane group whose lanes moved by less and
+    /// by more than [`NEAR_LIMIT`] (and one NaN) gives each lane the bits
+    /// of that lane alone as `f64`, and a lane beyond the limit the bits
+    /// of [`sin_cos`] of its angle; the first stage is `sin_cos` itself.
+    #[test]
+    fn stage_sines_in_lanes_are_the_scalar_rule_lane_by_lane() {
+        let q0 = [0.3, -1.2, 2.0, 0.7];
+        let moves = [
+            [1e-4, -2e-3, 3e-5, 0.0],
+            [1e-4, 0.05, -NEAR_LIMIT, f64::NAN],
+            [0.5, 0.0, 1e-9, -1e-3],
+        ];
+        for step in moves {
+            let mut lanes = StageSines::<Lanes>::new();
+            let t = <Lanes as Lane>::trig();
+            let first = lanes.at(Lanes(q0), &t);
+            let q = Lanes::from_fn(|i| q0[i] + step[i]);
+            let (s, c) = lanes.at(q, &t);
+            for (i, &q0) in q0.iter().enumerate() {
+                let mut one = StageSines::<f64>::new();
+                let f = one.at(q0, &());
+                assert_eq!(
+                    (first.0.lane(i).to_bits(), first.1.lane(i).to_bits()),
+                    (f.0.to_bits(), f.1.to_bits())
+                );
+                assert_eq!(f, sin_cos(q0));
+                let (s1, c1) = one.at(q.lane(i), &());
+                assert_eq!(
+                    (s.lane(i).to_bits(), c.lane(i).to_bits()),
+                    (s1.to_bits(), c1.to_bits()),
+                    "lane {i} {step:?}"
+                );
+                let d = q.lane(i) - q0;
+                if d.is_nan() || d.abs() > NEAR_LIMIT {
+                    let (sd, cd) = sin_cos(q.lane(i));
+                    assert_eq!(
+                        (s1.to_bits(), c1.to_bits()),
+                        (sd.to_bits(), cd.to_bits()),
+                        "lane {i} {step:?}"
                     );
                 }
             }

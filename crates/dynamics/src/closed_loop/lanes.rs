@@ -27,6 +27,7 @@ use crate::real::{build, zip3, Lane, Real, LANES};
 use crate::signals::Nodes;
 use crate::simd::Arch;
 use crate::trajectory::RefSample;
+use crate::trig::StageSines;
 use crate::V3;
 
 /// `State` with one sample per lane; `xc` holds the law's `NC` states
@@ -468,6 +469,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
             scale: self.scale,
             nodes,
             trig: &self.trig,
+            sines: StageSines::new(),
         };
         let (x_next, (e, u_app)) = if L::UNROLL_RK4 && T::WIDTH > 1 {
             rk4_step_stages(&mut rhs, &self.x, self.dt)
@@ -519,6 +521,9 @@ struct GroupRhs<'a, T: Lane, L, A> {
     scale: T,
     nodes: &'a Nodes,
     trig: &'a T::Trig,
+    /// `sin_cos(q2)` of the step's stages (the first directly, the others
+    /// from it).
+    sines: StageSines<T>,
 }
 
 impl<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>
@@ -526,7 +531,9 @@ impl<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>
 {
     #[inline(always)]
     fn at(&mut self, node: usize, x: &LaneState<T, NC>) -> (LaneState<T, NC>, ([T; 3], [T; 3])) {
+        let sc = self.sines.at(x.q[1], self.trig);
         kernel_rhs(
+            sc,
             self.plant,
             self.law,
             self.gamma,
@@ -535,18 +542,20 @@ impl<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>
             x,
             &self.nodes.r[node],
             self.nodes.tau_d[node],
-            self.trig,
         )
     }
 }
 
 /// The kernel's right-hand side: the ideal branches of `Loop::rhs`
 /// (`Drive::Filtered` with `gamma`, `Drive::Direct` without), lane by
-/// lane, operation for operation. Returns the derivative and the stage's
-/// `(e, u_app)`.
+/// lane, operation for operation, at the stage's `sc = (sin q2, cos q2)`
+/// (one per stage, shared by the plant and the model-based laws: the
+/// general path hands both the same). Returns the derivative and the
+/// stage's `(e, u_app)`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>(
+    sc: (T, T),
     plant: &PlantCoefficients<T>,
     law: &L,
     gamma: Option<[T; 3]>,
@@ -555,12 +564,8 @@ fn kernel_rhs<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>(
     x: &LaneState<T, NC>,
     r: &RefSample,
     tau_d: V3,
-    trig: &T::Trig,
 ) -> (LaneState<T, NC>, ([T; 3], [T; 3])) {
     let tau_d = zip3(splat3(tau_d), [scale; 3], |a, b| a * b);
-    // One sin_cos(q2) per stage, shared by the plant and the model-based
-    // laws (the general path evaluates it in both: the same bits).
-    let sc = x.q[1].sin_cos_with(trig);
     let e = zip3(splat3(r.q), x.q, |a, b| a - b);
     let de = zip3(splat3(r.qd), x.qd, |a, b| a - b);
     let zero = [T::splat(0.0); 3];
@@ -662,9 +667,11 @@ pub(super) fn kernel_derivative(
         fn eval<L: KernelLaw<f64, NC>, const NC: usize>(&self, law: &L, gamma: Option<V3>) -> State {
             let xs = LaneState::<f64, NC>::gather(&[self.x]);
             let (p, gamma, r) = (self.plant, gamma.map(splat3), self.r);
+            // A stage on its own: the first of a step (`sin_cos` directly).
+            let sc = xs.q[1].sin_cos_with(&());
             let d = match self.u_max {
-                None => kernel_rhs(p, law, gamma, Unlimited, self.scale, &xs, r, self.tau_d, &()),
-                Some(m) => kernel_rhs(p, law, gamma, Limited(m), self.scale, &xs, r, self.tau_d, &()),
+                None => kernel_rhs(sc, p, law, gamma, Unlimited, self.scale, &xs, r, self.tau_d),
+                Some(m) => kernel_rhs(sc, p, law, gamma, Limited(m), self.scale, &xs, r, self.tau_d),
             };
             d.0.lane(0)
         }

@@ -10,6 +10,7 @@ use crate::error::Result;
 use crate::filter;
 use crate::params::Params;
 use crate::plant::{Plant, PlantCoefficients};
+use crate::real::Real;
 use crate::scenario::Scenario;
 use crate::trajectory::RefSample;
 use crate::V3;
@@ -85,35 +86,45 @@ pub(super) struct Loop<'a> {
 // instruction set (a fused multiply-add left in baseline code is a call to
 // a software `fma`).
 impl Loop<'_> {
+    /// The derivative at `x`, with `sc = (sin q2, cos q2)` of `x.q` as
+    /// the step's stages take it (`trig::StageSines`; the first stage's,
+    /// or a lone evaluation's, is `Real::sin_cos(x.q[1])`).
     #[inline(always)]
-    pub(super) fn rhs(&self, t: f64, x: &State, r: RefSample, tau_d: V3) -> (State, StageOut) {
+    pub(super) fn rhs(
+        &self,
+        t: f64,
+        x: &State,
+        sc: (f64, f64),
+        r: RefSample,
+        tau_d: V3,
+    ) -> (State, StageOut) {
         // One match per stage: the filter derivative (eq 13) is taken in
         // the arms behind the filter, zero in the others.
         let (u, dxc, u_app, qdd, du_f) = match self.drive {
             Drive::HeldFiltered { u, gamma } => {
                 let v = self.amplifier.applied(&x.u_f);
-                let qdd = self.plant.acceleration(&x.q, &x.qd, &v, &tau_d);
+                let qdd = self.plant.acceleration_sc(sc, &x.qd, &v, &tau_d);
                 let du_f = filter::derivative(&gamma, &u, &x.u_f);
                 (u, CtrlState::zeros(), v, qdd, du_f)
             }
             Drive::Held { u } => {
                 let v = self.amplifier.applied(&u);
-                let qdd = self.plant.acceleration(&x.q, &x.qd, &v, &tau_d);
+                let qdd = self.plant.acceleration_sc(sc, &x.qd, &v, &tau_d);
                 (u, CtrlState::zeros(), v, qdd, V3::zeros())
             }
             Drive::Filtered { gamma } => {
                 // Behind the filter the motor sees the state u_f, so the true
                 // acceleration is known before the law runs (docs/model.md section 6.1).
                 let v = self.amplifier.applied(&x.u_f);
-                let qdd = self.plant.acceleration(&x.q, &x.qd, &v, &tau_d);
-                let (u, dxc) = self.law(t, x, &r, qdd);
+                let qdd = self.plant.acceleration_sc(sc, &x.qd, &v, &tau_d);
+                let (u, dxc) = self.law(t, x, sc, &r, qdd);
                 let du_f = filter::derivative(&gamma, &u, &x.u_f);
                 (u, dxc, v, qdd, du_f)
             }
             Drive::Direct => {
-                let (u, dxc) = self.law(t, x, &r, V3::zeros());
+                let (u, dxc) = self.law(t, x, sc, &r, V3::zeros());
                 let v = self.amplifier.applied(&u);
-                let qdd = self.plant.acceleration(&x.q, &x.qd, &v, &tau_d);
+                let qdd = self.plant.acceleration_sc(sc, &x.qd, &v, &tau_d);
                 (u, dxc, v, qdd, V3::zeros())
             }
         };
@@ -130,15 +141,18 @@ impl Loop<'_> {
     }
 
     #[inline(always)]
-    fn law(&self, t: f64, x: &State, r: &RefSample, qdd: V3) -> (V3, CtrlState) {
-        self.law_at(t, x.q, x.qd, qdd, &x.xc, r)
+    fn law(&self, t: f64, x: &State, sc: (f64, f64), r: &RefSample, qdd: V3) -> (V3, CtrlState) {
+        self.law_at(t, x.q, sc, x.qd, qdd, &x.xc, r)
     }
 
+    /// The law at `q`, `qd` (`sc`: `(sin q2, cos q2)` of `q`).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn law_at(
         &self,
         t: f64,
         q: V3,
+        sc: (f64, f64),
         qd: V3,
         qdd: V3,
         xc: &CtrlState,
@@ -147,6 +161,7 @@ impl Loop<'_> {
         let ctx = Ctx {
             t,
             q,
+            sc,
             qd,
             r,
             qdd,
@@ -224,7 +239,8 @@ impl<'a> Derivative<'a> {
             drive: Drive::new(self.controller.law().filter(), false),
             amplifier: &self.nominal.actuator,
         };
-        lp.rhs(self.t, x, self.r, self.tau_d * self.scale).0
+        lp.rhs(self.t, x, Real::sin_cos(x.q[1]), self.r, self.tau_d * self.scale)
+            .0
     }
 }
 
@@ -276,7 +292,7 @@ mod tests {
                 drive: Drive::new(c.law().filter(), false),
                 amplifier: &d.nominal.actuator,
             };
-            let want = lp.rhs(t, &x, d.r, d.tau_d * d.scale).0;
+            let want = lp.rhs(t, &x, Real::sin_cos(x.q[1]), d.r, d.tau_d * d.scale).0;
             let got = d.eval(&x);
             let bits = |s: &State| {
                 let v: Vec<u64> = [s.q, s.qd, s.u_f, s.iae, s.isv]

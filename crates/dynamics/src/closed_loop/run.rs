@@ -12,10 +12,12 @@ use crate::integrator::{rk4_step_stages, Stages};
 use crate::measurement::{Mode, Sensor};
 use crate::metrics::{BoundaryMetrics, Metrics};
 use crate::plant::{Plant, PlantCoefficients};
+use crate::real::Real;
 use crate::scenario::{on_grid, Scenario};
 use crate::signals::{Nodes, Signals};
 use crate::stability;
 use crate::trajectory::RefSample;
+use crate::trig::StageSines;
 use crate::V3;
 
 /// The checks of [`super::simulate`] after validation: the grid, the recording
@@ -203,9 +205,10 @@ impl<'a> Run<'a> {
                 // Sample, run the law once, hold its output (ZOH).
                 let est = sensor.sample(&self.x.q);
                 let ts = self.sample_every as f64 * dt;
+                let sc = Real::sin_cos(est.q[1]);
                 let (u, dxc) = self
                     .looped()
-                    .law_at(t, est.q, est.qd, est.qdd, &self.x.xc, &nodes.r[0]);
+                    .law_at(t, est.q, sc, est.qd, est.qdd, &self.x.xc, &nodes.r[0]);
                 self.x.xc += dxc * ts;
                 self.drive.hold(u);
             }
@@ -216,6 +219,7 @@ impl<'a> Run<'a> {
             dt,
             nodes,
             scale: self.scale,
+            sines: StageSines::new(),
         };
         let (x_next, out) = rk4_step_stages(&mut rhs, &self.x, dt);
         self.bm.observe(n, &out.e, &out.u_app);
@@ -261,7 +265,8 @@ impl<'a> Run<'a> {
         self.phases.advance(n);
         let t = n as f64 * self.dt;
         let (r, tau_d) = current;
-        let (_, out) = self.looped().rhs(t, &self.x, r, tau_d * self.scale);
+        let sc = Real::sin_cos(self.x.q[1]);
+        let (_, out) = self.looped().rhs(t, &self.x, sc, r, tau_d * self.scale);
         self.bm.observe(n, &out.e, &out.u_app);
         if let Some(rec) = self.rec.as_mut() {
             if n % self.record_every == 0 {
@@ -293,14 +298,18 @@ struct GeneralRhs<'a> {
     dt: f64,
     nodes: &'a Nodes,
     scale: f64,
+    /// `sin_cos(q2)` of the step's stages, by the lane kernel's rule.
+    sines: StageSines<f64>,
 }
 
 impl Stages<State, StageOut> for GeneralRhs<'_> {
     #[inline(always)]
     fn at(&mut self, node: usize, xs: &State) -> (State, StageOut) {
+        let sc = self.sines.at(xs.q[1], &());
         self.lp.rhs(
             self.t + 0.5 * self.dt * node as f64,
             xs,
+            sc,
             self.nodes.r[node],
             self.nodes.tau_d[node] * self.scale,
         )

@@ -47,7 +47,7 @@ impl Ctc {
     /// (the run loop builds it once per run).
     #[inline]
     pub fn control_with(&self, m: &NominalModel, ctx: &Ctx, _xc: &CtrlState) -> (V3, CtrlState) {
-        let sc = Real::sin_cos(ctx.q[1]);
+        let sc = ctx.sc;
         let u = self.law_of(
             m,
             sc,

@@ -58,7 +58,7 @@ impl Iosmc {
     /// (the run loop builds it once per run).
     #[inline]
     pub fn control_with(&self, m: &NominalModel, ctx: &Ctx, a: &CtrlState) -> (V3, CtrlState) {
-        let sc = Real::sin_cos(ctx.q[1]);
+        let sc = ctx.sc;
         let r = ctx.r;
         let a: [f64; 9] = std::array::from_fn(|i| a[i]);
         let (u, da) = self.law_of(

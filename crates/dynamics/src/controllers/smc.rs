@@ -46,7 +46,7 @@ impl Smc {
     /// (the run loop builds it once per run).
     #[inline]
     pub fn control_with(&self, m: &NominalModel, ctx: &Ctx, _xc: &CtrlState) -> (V3, CtrlState) {
-        let sc = Real::sin_cos(ctx.q[1]);
+        let sc = ctx.sc;
         let r = ctx.r;
         let u = self.law_of(
             m,
