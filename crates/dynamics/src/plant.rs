@@ -125,8 +125,8 @@ pub struct PlantCoefficients<T = f64> {
     /// `D11 + N1^2 Jm1`, `D12`, `D22 + N2^2 Jm2` at `cos q2 = 0`.
     inertia_const: [T; 3],
     /// `1 / (D33 + N3^2 Jm3)`: joint 3's inertia is constant, so its
-    /// acceleration is a product (docs/model.md section 17, "One
-    /// division").
+    /// acceleration is a product (docs/model.md section 9, *Stage
+    /// sines and one division*).
     inv_inertia_33: T,
     /// The `cos q2` parts of `D11` and `D12`.
     inertia_cos: [T; 2],
@@ -215,7 +215,7 @@ impl<T: Real> PlantCoefficients<T> {
         // Cramer on the 2x2 block; M + N^2 Jm is positive definite for
         // valid parameters, so det > 0 (a NaN state propagates as NaN).
         // One division, not two: the reciprocal of det, then products
-        // (docs/model.md section 17, "One division").
+        // (docs/model.md section 9, *Stage sines and one division*).
         let det = a11 * a22 - a12 * a12;
         let inv_det = T::splat(1.0) / det;
         [

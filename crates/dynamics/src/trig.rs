@@ -100,14 +100,16 @@ pub fn sin_cos<T: Real>(x: T) -> (T, T) {
 }
 
 /// `|d|` up to which [`StageSines`] takes the angle sum, rad (`2^-7`):
-/// there the series below are exact to well under an ulp (the first
-/// terms left out, `d^7 / 5040` and `d^8 / 40320`, are below `2^-60`
-/// of the terms kept). An RK4 stage moves `q2` by `c h qd2` from the
+/// there the series below are exact to under an ulp (the first terms
+/// left out, `d^7 / 5040` and `d^8 / 40320`, are at most `2^-61` and
+/// `2^-71` in absolute value: a third of an ulp of `sin d` at the limit,
+/// far less below it). An RK4 stage moves `q2` by `c h qd2` from the
 /// step's start: 1e-3 rad at `h = 1e-4` and 10 rad/s.
 pub const NEAR_LIMIT: f64 = 1.0 / 128.0;
 
 /// `(sin(q0 + d), cos(q0 + d))` from `(s0, c0) = sin_cos(q0)` by the angle
-/// sum, for `|d| <= NEAR_LIMIT` (docs/model.md section 17, "Stage sines"):
+/// sum, for `|d| <= NEAR_LIMIT` (docs/model.md section 9,
+/// *Stage sines and one division*):
 ///
 /// ```text
 /// sin(q0 + d) = s0 + (c0 sin d - s0 (1 - cos d))
@@ -116,8 +118,8 @@ pub const NEAR_LIMIT: f64 = 1.0 / 128.0;
 ///
 /// with `sin d = d + d^3 (-1/6 + d^2 / 120)` and `1 - cos d = d^2 (1/2 +
 /// d^2 (-1/24 + d^2 / 720))`, so the correction, of the size of `d`, is
-/// added to `s0` or `c0` last. Eleven multiplies and adds, against about
-/// forty for [`sin_cos`], and a chain a third as long.
+/// added to `s0` or `c0` last. Thirteen operations, against about forty
+/// for [`sin_cos`], on a chain less than half as long.
 #[inline(always)]
 pub(crate) fn angle_sum<T: Real>(d: T, s0: T, c0: T) -> (T, T) {
     let d2 = d * d;
