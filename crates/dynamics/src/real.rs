@@ -368,6 +368,9 @@ pub trait Lane: Real {
     fn sin_cos_with(self, t: &Self::Trig) -> (Self, Self);
     /// Whether `|x| <= limit` in every lane (false where a lane is NaN).
     fn all_abs_le(&self, limit: f64) -> bool;
+    /// [`crate::trig::angle_sum`] of `(d, s0, c0)` with its constants
+    /// read from `t` (the same bits; `self` only names the type).
+    fn angle_sum_with(self, d: Self, s0: Self, c0: Self, t: &Self::Trig) -> (Self, Self);
 }
 
 impl Lane for f64 {
@@ -395,6 +398,10 @@ impl Lane for f64 {
     #[inline(always)]
     fn all_abs_le(&self, limit: f64) -> bool {
         self.abs() <= limit
+    }
+    #[inline(always)]
+    fn angle_sum_with(self, d: Self, s0: Self, c0: Self, _t: &()) -> (Self, Self) {
+        crate::trig::angle_sum(d, s0, c0)
     }
 }
 
@@ -433,6 +440,11 @@ impl Lane for Lanes {
     #[inline(always)]
     fn all_abs_le(&self, limit: f64) -> bool {
         self.0.iter().fold(true, |ok, x| ok & (x.abs() <= limit))
+    }
+    /// Operation by operation on the lanes, the constants memory operands.
+    #[inline(always)]
+    fn angle_sum_with(self, d: Self, s0: Self, c0: Self, t: &Self::Trig) -> (Self, Self) {
+        crate::trig::angle_sum_with(d, s0, c0, t)
     }
 }
 

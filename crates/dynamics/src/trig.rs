@@ -122,13 +122,17 @@ pub const NEAR_LIMIT: f64 = 1.0 / 128.0;
 /// for [`sin_cos`], on a chain less than half as long.
 #[inline(always)]
 pub(crate) fn angle_sum<T: Real>(d: T, s0: T, c0: T) -> (T, T) {
+    angle_sum_with(d, s0, c0, &TrigConsts::splat())
+}
+
+/// [`angle_sum`] with its constants from `k` ([`TrigConsts`]: a lane
+/// group's are vectors in memory, operands of the products and sums).
+#[inline(always)]
+pub(crate) fn angle_sum_with<T: Real>(d: T, s0: T, c0: T, k: &TrigConsts<T>) -> (T, T) {
+    let [i120, m6, i720, m24] = k.near;
     let d2 = d * d;
-    let sin_d = (d * d2).mul_add(d2.mul_add(T::splat(1.0 / 120.0), T::splat(-1.0 / 6.0)), d);
-    let one_minus_cos_d = d2
-        * d2.mul_add(
-            d2.mul_add(T::splat(1.0 / 720.0), T::splat(-1.0 / 24.0)),
-            T::splat(0.5),
-        );
+    let sin_d = (d * d2).mul_add(d2.mul_add(i120, m6), d);
+    let one_minus_cos_d = d2 * d2.mul_add(d2.mul_add(i720, m24), k.half);
     (
         s0 + c0.mul_add(sin_d, -(s0 * one_minus_cos_d)),
         c0 - s0.mul_add(sin_d, c0 * one_minus_cos_d),
@@ -167,7 +171,7 @@ impl<T: Lane> StageSines<T> {
             }
             Some((q0, s0, c0)) => {
                 let d = q2 - q0;
-                let near = angle_sum(d, s0, c0);
+                let near = q2.angle_sum_with(d, s0, c0, t);
                 if d.all_abs_le(NEAR_LIMIT) {
                     near
                 } else {
@@ -224,6 +228,8 @@ pub struct TrigConsts<T> {
     c: [T; 6],
     half: T,
     one: T,
+    /// [`angle_sum`]'s series: `1/120`, `-1/6`, `1/720`, `-1/24`.
+    near: [T; 4],
 }
 
 impl<T: Real> TrigConsts<T> {
@@ -239,6 +245,7 @@ impl<T: Real> TrigConsts<T> {
             c: [k(C1), k(C2), k(C3), k(C4), k(C5), k(C6)],
             half: k(0.5),
             one: k(1.0),
+            near: [k(1.0 / 120.0), k(-1.0 / 6.0), k(1.0 / 720.0), k(-1.0 / 24.0)],
         }
     }
 }
@@ -260,6 +267,12 @@ impl TrigConsts<crate::real::Lanes> {
             c: [l(&c[0]), l(&c[1]), l(&c[2]), l(&c[3]), l(&c[4]), l(&c[5])],
             half: l(&self.half),
             one: l(&self.one),
+            near: [
+                l(&self.near[0]),
+                l(&self.near[1]),
+                l(&self.near[2]),
+                l(&self.near[3]),
+            ],
         }
     }
 }
