@@ -248,9 +248,8 @@ impl Real for Lanes {
     }
     #[inline(always)]
     fn std_sin_cos_beyond(self, limit: f64, s: Self, c: Self) -> (Self, Self) {
-        // The common case (every lane in range) is one vector compare: a
-        // non-short-circuit `&` (`all` branched once per lane).
-        if self.0.iter().fold(true, |ok, x| ok & (x.abs() <= limit)) {
+        // The common case (every lane in range) is one vector compare.
+        if Lane::all_abs_le(&self, limit) {
             return (s, c);
         }
         let mut so = s.0;
@@ -369,8 +368,8 @@ pub trait Lane: Real {
     /// Whether `|x| <= limit` in every lane (false where a lane is NaN).
     fn all_abs_le(&self, limit: f64) -> bool;
     /// [`crate::trig::angle_sum`] of `(d, s0, c0)` with its constants
-    /// read from `t` (the same bits; `self` only names the type).
-    fn angle_sum_with(self, d: Self, s0: Self, c0: Self, t: &Self::Trig) -> (Self, Self);
+    /// read from `t` (the same bits).
+    fn angle_sum_with(d: Self, s0: Self, c0: Self, t: &Self::Trig) -> (Self, Self);
 }
 
 impl Lane for f64 {
@@ -400,7 +399,7 @@ impl Lane for f64 {
         self.abs() <= limit
     }
     #[inline(always)]
-    fn angle_sum_with(self, d: Self, s0: Self, c0: Self, _t: &()) -> (Self, Self) {
+    fn angle_sum_with(d: Self, s0: Self, c0: Self, _t: &()) -> (Self, Self) {
         crate::trig::angle_sum(d, s0, c0)
     }
 }
@@ -435,15 +434,15 @@ impl Lane for Lanes {
         }
         self.std_sin_cos_beyond(crate::trig::REDUCTION_LIMIT, Self(s), Self(c))
     }
-    /// One vector compare: a non-short-circuit `&`, as
-    /// [`Real::std_sin_cos_beyond`]'s test.
+    /// One vector compare: a non-short-circuit `&` (`all` branched once
+    /// per lane); [`Real::std_sin_cos_beyond`]'s test too.
     #[inline(always)]
     fn all_abs_le(&self, limit: f64) -> bool {
         self.0.iter().fold(true, |ok, x| ok & (x.abs() <= limit))
     }
     /// Operation by operation on the lanes, the constants memory operands.
     #[inline(always)]
-    fn angle_sum_with(self, d: Self, s0: Self, c0: Self, t: &Self::Trig) -> (Self, Self) {
+    fn angle_sum_with(d: Self, s0: Self, c0: Self, t: &Self::Trig) -> (Self, Self) {
         crate::trig::angle_sum_with(d, s0, c0, t)
     }
 }

@@ -171,7 +171,7 @@ impl<T: Lane> StageSines<T> {
             }
             Some((q0, s0, c0)) => {
                 let d = q2 - q0;
-                let near = q2.angle_sum_with(d, s0, c0, t);
+                let near = T::angle_sum_with(d, s0, c0, t);
                 if d.all_abs_le(NEAR_LIMIT) {
                     near
                 } else {
