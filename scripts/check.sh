@@ -5,7 +5,9 @@
 # wheel: manylinux2014 through zig, audited), the benchmarks' short profiles,
 # the docs (sphinx -W, examples run), the release workflow's checks, the
 # wheel in a fresh venv with no Rust toolchain on PATH, and the sdist built
-# from scratch in another.
+# from scratch in another. The release wheel and the Python requirements
+# are built and installed beside clippy and cargo test, and the two fresh
+# venvs beside the steps after pytest (see "Background jobs").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,8 +15,8 @@ cd "$(dirname "$0")/.."
 # processes it ran) of the one before it.
 times_file=$(mktemp)
 cpu_now() { # sets $cpu: `times` in this shell, not in $(...) (a subshell has no children)
-  times >"$times_file"
-  cpu=$(awk 'NR == 2 { split($1, u, "m"); split($2, s, "m"); printf "%d", u[1] * 60 + u[2] + s[1] * 60 + s[2] }' "$times_file")
+  times >"${1:-$times_file}"
+  cpu=$(awk 'NR == 2 { split($1, u, "m"); split($2, s, "m"); printf "%d", u[1] * 60 + u[2] + s[1] * 60 + s[2] }' "${1:-$times_file}")
 }
 step_name=""
 step_start=$SECONDS
@@ -28,6 +30,52 @@ step() {
   printf '\n==> %s\n' "$*"
 }
 
+# Background jobs: a step that leaves a core idle (the release wheel's fat
+# LTO is one thread; pip mostly waits on the network; a fresh venv's smoke
+# test is one process) runs beside the others instead of after them.
+# `bg NAME TITLE CMD...` starts CMD in its own process group, its output to
+# a log; `await NAME` waits for it, prints the log with its wall and CPU
+# times, and stops the run if it failed. Nothing that measures time runs
+# beside a job: pytest (its Ctrl-C latency tests) runs between the two
+# groups of jobs. CMD is a program, not a shell function (set -e does not
+# hold inside the `if` that collects its status).
+bg_dir=$(mktemp -d)
+# shellcheck disable=SC2317 # called by the trap
+stop_jobs() {
+  local f
+  for f in "$bg_dir"/*.pid; do
+    [ -e "$f" ] && kill -- "-$(cat "$f")" 2>/dev/null
+  done
+  rm -rf "$bg_dir" "$times_file"
+}
+trap stop_jobs EXIT
+bg() {
+  local name=$1 title=$2
+  shift 2
+  printf '\n==> %s (started in the background)\n' "$title"
+  set -m # the job's own process group, so stop_jobs stops its children too
+  (
+    set +m
+    start=$SECONDS
+    if "$@"; then rc=0; else rc=$?; fi
+    cpu_now "$bg_dir/$name.times"
+    printf '    (%s: %d s in the background, cpu %d s)\n' "$title" $((SECONDS - start)) "$cpu"
+    exit "$rc"
+  ) >"$bg_dir/$name.log" 2>&1 &
+  echo $! >"$bg_dir/$name.pid"
+  set +m
+}
+await() {
+  local name=$1 rc=0
+  wait "$(cat "$bg_dir/$name.pid")" || rc=$?
+  rm -f "$bg_dir/$name.pid"
+  cat "$bg_dir/$name.log"
+  [ "$rc" -eq 0 ] || {
+    echo "check.sh: the background job '$name' failed (exit $rc)"
+    exit "$rc"
+  }
+}
+
 if [ -z "${VIRTUAL_ENV:-}" ]; then
   step "virtual environment ./.venv"
   "${PYTHON:-python3}" -m venv .venv
@@ -37,6 +85,13 @@ fi
 python -m pip install -q -U pip
 bash scripts/dist.sh tools # maturin, zig, auditwheel
 
+rm -rf dist
+bg wheel "the release wheel (abi3, manylinux2014 through zig, fat LTO), audited: auditwheel show" \
+  bash scripts/dist.sh wheel dist
+python scripts/requirements.py dev bench docs >"$bg_dir/requirements.txt"
+bg requirements "the wheel's requirements and the test, bench and docs tools" \
+  python -m pip install -q -r "$bg_dir/requirements.txt"
+
 step "cargo fmt --check"
 cargo fmt --all -- --check
 step "cargo clippy -D warnings"
@@ -44,13 +99,21 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "cargo test"
 cargo test --workspace --profile ci
 
-step "the release wheel (abi3, manylinux2014 through zig, fat LTO), audited: auditwheel show"
-rm -rf dist
-bash scripts/dist.sh wheel dist
+step "install the release wheel (the tests run on what ships)"
+await wheel
+await requirements
 wheel=$(ls dist/pidsmc-*.whl)
-step "install the release wheel with the test and docs tools (the tests run on what ships)"
 python -m pip install -q --force-reinstall --no-deps "$wheel"
-python -m pip install -q "${wheel}[dev,bench,docs]"
+python -m pip check
+
+step "pytest"
+# -n auto: one worker per core (pytest-xdist); every test is independent
+pytest -q -n auto
+
+bg smoke_wheel "the release wheel in a fresh venv, no Rust toolchain on PATH" \
+  bash scripts/dist.sh smoke "$wheel"
+bg sdist "the sdist, built from scratch in a fresh venv (unoptimised smoke cargo profile), smoke test" \
+  bash -c 'bash scripts/dist.sh sdist dist && bash scripts/dist.sh smoke dist/pidsmc-*.tar.gz'
 
 step "ruff"
 ruff format --check python tests scripts docs
@@ -59,9 +122,6 @@ step "mypy"
 mypy
 step "stubtest"
 python -m mypy.stubtest pidsmc._core
-step "pytest"
-# -n auto: one worker per core (pytest-xdist); every test is independent
-pytest -q -n auto
 
 step "benchmarks, short profiles (smoke: they build and run; compare.py fails if a baseline disagrees with pidsmc)"
 bench_out=$(mktemp -d)
@@ -74,6 +134,7 @@ PIDSMC_BENCH_QUICK=1 cargo bench --profile ci --workspace --bench core -- --nopl
   exit 1
 }
 grep -c 'time:' "$bench_out/criterion.txt" | sed 's/^/criterion benches run: /'
+# (its timings are a smoke run's: the sdist job builds beside it)
 python benches/compare.py --quick --out "$bench_out/results.json" > "$bench_out/compare.txt" || {
   cat "$bench_out/compare.txt"
   exit 1
@@ -94,14 +155,10 @@ step "release workflow (GitHub Actions schema) and the release gate (version, ch
 check-jsonschema --builtin-schema vendor.github-workflows .github/workflows/release.yml
 python scripts/release_check.py
 
-step "the release wheel in a fresh venv, no Rust toolchain on PATH"
-bash scripts/dist.sh smoke "$wheel"
-
-step "the sdist, built from scratch in a fresh venv (unoptimised smoke cargo profile), smoke test"
-bash scripts/dist.sh sdist dist
-bash scripts/dist.sh smoke dist/pidsmc-*.tar.gz
+step "the background jobs: the release wheel and the sdist in fresh venvs"
+await smoke_wheel
+await sdist
 
 step "all checks passed"
 cpu_now
 printf '    (total: %d s, cpu %d s)\n' "$SECONDS" "$cpu"
-rm -f "$times_file"

@@ -100,6 +100,40 @@ def test_installed_metadata_is_complete() -> None:
     assert {"test", "dev", "bench", "docs"} <= extras
 
 
+def test_ci_requirements_are_the_wheels_extras() -> None:
+    # scripts/check.sh installs scripts/requirements.py's list while the wheel
+    # builds, then the wheel with --no-deps: the list must name what pip would
+    # resolve from the wheel's own metadata for pidsmc[dev,bench,docs]
+    # (maturin's Requires-Dist, an independent route from pyproject.toml).
+    from packaging.requirements import Requirement
+    from packaging.utils import canonicalize_name
+
+    meta = [Requirement(line) for line in importlib.metadata.requires("pidsmc") or []]
+
+    def extra_of(req: Requirement) -> str:
+        m = re.search(r'extra == "([^"]+)"', str(req.marker or ""))
+        return m[1] if m else ""
+
+    extras, want = {"", "dev", "bench", "docs"}, set()
+    grown = True
+    while grown:
+        grown = False
+        for req in meta:
+            if extra_of(req) not in extras:
+                continue
+            if req.name == "pidsmc":
+                grown |= not req.extras <= extras
+                extras |= req.extras
+            else:
+                want.add(canonicalize_name(req.name))
+    assert "test" in extras  # dev = ["pidsmc[test]", ...] was followed
+    listed = _script("requirements").requirements(["dev", "bench", "docs"])
+    assert {canonicalize_name(Requirement(r).name) for r in listed} == want
+    assert "pin" in want and "numpy" in want
+    with pytest.raises(SystemExit, match="unknown extra 'nope'"):
+        _script("requirements").requirements(["nope"])
+
+
 # ---------------------------------------------------------------------------
 # The release gate
 
