@@ -52,7 +52,7 @@ trap stop_jobs EXIT
 bg() {
   local name=$1 title=$2
   shift 2
-  printf '\n==> %s (started in the background)\n' "$title"
+  printf '    (started in the background: %s)\n' "$title"
   set -m # the job's own process group, so stop_jobs stops its children too
   (
     set +m
