@@ -190,6 +190,9 @@ def main() -> int:
         help="hot path: instructions run at least this share as often as the most frequent one",
     )
     ap.add_argument("--iterations", type=int, default=50)
+    ap.add_argument(
+        "--trace-out", type=Path, help="also write the hot path (llvm-mca's input) to this file"
+    )
     ap.add_argument("command", nargs="+", help="the binary and its arguments")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
@@ -211,6 +214,8 @@ def main() -> int:
         name, trace, passes = hot_trace(a.command[0], instruction_counts(cg), a.min_share)
         s = Path(tmp) / "trace.s"
         s.write_text("\n".join(trace) + "\n")
+        if a.trace_out:
+            a.trace_out.write_text(s.read_text())
         out = subprocess.run(
             [
                 "llvm-mca",

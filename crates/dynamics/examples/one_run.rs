@@ -15,7 +15,8 @@
 //! `stability::check_step` (what a sample's validation pays) alone, or
 //! `batch N` for `sweep::run_batch` of N samples (`robot.mass[0]` in
 //! 0.8..1.2 kg, step-size check off), or `validate N` to time
-//! `sweep::validate_batch` of those samples (what `validate=True` adds).
+//! `sweep::validate_batch` of those samples (what `validate=True` adds;
+//! on rayon's global pool: `RAYON_NUM_THREADS=1` for one thread's cost).
 //! Two horizons give the marginal count of one RK4 step:
 //! `(I(t2) - I(t1)) / ((t2 - t1) / dt)`.
 use std::time::Instant;
@@ -72,9 +73,12 @@ fn main() {
                 validate_batch(std::hint::black_box(&sc), &controller, &ov, dt, None).expect("valid");
             }
             let secs = start.elapsed().as_secs_f64() / reps as f64;
+            // Wall time over the pool's threads: per sample and thread it
+            // is this times the thread count.
             println!(
-                "{name} validate_batch {n}: {:.1} us per sample",
-                secs * 1e6 / n as f64
+                "{name} validate_batch {n}: {:.1} us per sample on {} threads",
+                secs * 1e6 / n as f64,
+                rayon::current_num_threads()
             );
             return;
         }
