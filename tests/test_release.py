@@ -127,11 +127,12 @@ def test_ci_requirements_are_the_wheels_extras() -> None:
             else:
                 want.add(canonicalize_name(req.name))
     assert "test" in extras  # dev = ["pidsmc[test]", ...] was followed
-    listed = _script("requirements").requirements(["dev", "bench", "docs"])
+    requirements = _script("requirements").requirements
+    listed = requirements(["dev", "bench", "docs"])
     assert {canonicalize_name(Requirement(r).name) for r in listed} == want
     assert "pin" in want and "numpy" in want
     with pytest.raises(SystemExit, match="unknown extra 'nope'"):
-        _script("requirements").requirements(["nope"])
+        requirements(["nope"])
 
 
 # ---------------------------------------------------------------------------

@@ -44,7 +44,8 @@ pub struct Ctx<'a> {
     /// `(sin q2, cos q2)` of `q`, as the loop evaluated it for this stage
     /// (`Real::sin_cos(q[1])` at a step's first stage and at a sample,
     /// the angle sum from it at the later stages: docs/model.md section
-    /// 9, *Stage sines and one division*); the model-based laws read it instead of evaluating their own.
+    /// 9, *Stage sines and one division*); the model-based laws read it
+    /// instead of evaluating their own.
     pub sc: (f64, f64),
     /// Measured joint velocities.
     pub qd: V3,
