@@ -86,7 +86,7 @@ python -m pip install -q -U pip
 bash scripts/dist.sh tools # maturin, zig, auditwheel
 
 rm -rf dist
-bg wheel "the release wheel (abi3, manylinux2014 through zig, fat LTO), audited: auditwheel show" \
+bg wheel "the release wheel (abi3, manylinux2014 through zig, thin LTO), audited: auditwheel show" \
   bash scripts/dist.sh wheel dist
 python scripts/requirements.py dev bench docs >"$bg_dir/requirements.txt"
 bg requirements "the wheel's requirements and the test, bench and docs tools" \

@@ -75,15 +75,18 @@ impl Ctc {
         let g = T::splat;
         let v: [T; 3] = build(|i| r_qdd[i] + g(self.kv[i]) * de[i] + g(self.kp[i]) * e[i]);
         let t = m.robot.inertial_torque(sc, qd, v, qd);
-        build(|i| {
-            let tau = t[i] + m.rotor_inertia[i] * v[i];
-            let tau = if self.friction_compensation {
-                tau + (m.viscous[i] * qd[i] + m.coulomb[i] * qd[i].sgn()) + m.rotor_damping[i] * qd[i]
-            } else {
-                tau
-            };
-            tau / m.torque_per_volt[i]
-        })
+        build(
+            #[inline(always)]
+            |i| {
+                let tau = t[i] + m.rotor_inertia[i] * v[i];
+                let tau = if self.friction_compensation {
+                    tau + (m.viscous[i] * qd[i] + m.coulomb[i] * qd[i].sgn()) + m.rotor_damping[i] * qd[i]
+                } else {
+                    tau
+                };
+                tau / m.torque_per_volt[i]
+            },
+        )
     }
 }
 

@@ -92,30 +92,39 @@ impl Iosmc {
         a: &[T; 9],
     ) -> ([T; 3], [T; 9]) {
         let sl = sliding_of(&self.c, e, de, r[0], r[1]);
-        // Written out, not `array::map`: its closure is called through a
-        // wrapper that LLVM left out of line in the lane kernel (copies of
-        // the arrays on every call; see `real::Lanes::from_fn`).
-        let torque = |i: usize| m.unit[i].inertial_torque(sc, qd, sl.qdd_r, sl.qd_r);
-        let col = [torque(0), torque(1), torque(2)];
+        // Written out, neither `array::map` nor a closure: LLVM left either
+        // out of line in the lane kernel without fat LTO (copies of the
+        // arrays on every call; see `real::Lanes::from_fn`).
+        let col = [
+            m.unit[0].inertial_torque(sc, qd, sl.qdd_r, sl.qd_r),
+            m.unit[1].inertial_torque(sc, qd, sl.qdd_r, sl.qd_r),
+            m.unit[2].inertial_torque(sc, qd, sl.qdd_r, sl.qd_r),
+        ];
         let sgn_qd = [qd[0].sgn(), qd[1].sgn(), qd[2].sgn()];
-        let u = build(|j| {
-            let model = a[0] * col[0][j] + a[1] * col[1][j] + a[2] * col[2][j];
-            let friction = a[3 + j] * qd[j] + a[6 + j] * sgn_qd[j];
-            let tau = model + m.rotor_inertia[j] * sl.qdd_r[j] + friction + m.rotor_damping[j] * qd[j];
-            tau / m.torque_per_volt[j]
-        });
+        let u = build(
+            #[inline(always)]
+            |j| {
+                let model = a[0] * col[0][j] + a[1] * col[1][j] + a[2] * col[2][j];
+                let friction = a[3 + j] * qd[j] + a[6 + j] * sgn_qd[j];
+                let tau = model + m.rotor_inertia[j] * sl.qdd_r[j] + friction + m.rotor_damping[j] * qd[j];
+                tau / m.torque_per_volt[j]
+            },
+        );
         let u = switching_of(u, sl.s, &self.k, &self.phi);
         // da/dt = Gamma Y^T s.
         let s = sl.s;
-        let da = build(|k| {
-            let (i, g) = (k % 3, T::splat(self.adaptation_gain[k]));
-            let y = match k / 3 {
-                0 => col[i][0] * s[0] + col[i][1] * s[1] + col[i][2] * s[2],
-                1 => qd[i] * s[i],
-                _ => sgn_qd[i] * s[i],
-            };
-            y * g
-        });
+        let da = build(
+            #[inline(always)]
+            |k| {
+                let (i, g) = (k % 3, T::splat(self.adaptation_gain[k]));
+                let y = match k / 3 {
+                    0 => col[i][0] * s[0] + col[i][1] * s[1] + col[i][2] * s[2],
+                    1 => qd[i] * s[i],
+                    _ => sgn_qd[i] * s[i],
+                };
+                y * g
+            },
+        );
         (u, da)
     }
 }

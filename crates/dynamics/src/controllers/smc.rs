@@ -75,11 +75,14 @@ impl Smc {
     ) -> [T; 3] {
         let sl = sliding_of(&self.c, e, de, r[0], r[1]);
         let t = m.robot.inertial_torque(sc, qd, sl.qdd_r, sl.qd_r);
-        let u = build(|i| {
-            let friction = m.viscous[i] * qd[i] + m.coulomb[i] * qd[i].sgn();
-            let tau = t[i] + m.rotor_inertia[i] * sl.qdd_r[i] + friction + m.rotor_damping[i] * qd[i];
-            tau / m.torque_per_volt[i]
-        });
+        let u = build(
+            #[inline(always)]
+            |i| {
+                let friction = m.viscous[i] * qd[i] + m.coulomb[i] * qd[i].sgn();
+                let tau = t[i] + m.rotor_inertia[i] * sl.qdd_r[i] + friction + m.rotor_damping[i] * qd[i];
+                tau / m.torque_per_volt[i]
+            },
+        );
         switching_of(u, sl.s, &self.k, &self.phi)
     }
 }
