@@ -325,15 +325,73 @@ impl Balance {
 /// left there for the next matrix.
 #[inline(always)]
 pub(crate) fn certifies_from(n: usize, a: &[f64], ld: usize, dt: f64, balance: &mut Balance) -> bool {
-    debug_assert!(
-        n <= ld && a.len() >= n.saturating_sub(1) * ld + n,
-        "a holds an n x n block"
-    );
     let Balance { d, inv, m, sums } = balance;
     if d.len() != n {
         // A first matrix, or one of another size: D = I.
         *d = vec![1.0; n];
     }
+    inv.resize(n, 0.0);
+    m.resize(n * n, 0.0);
+    sums.resize(n, 0.0);
+    certify_in(n, a, ld, dt, d, inv, m, sums)
+}
+
+/// [`certifies_from`] for a size known when compiling (the SCARA's 6 and
+/// 9: its loop without and with the filter), its scratch on the stack:
+/// the loops over the entries then unroll and run on vectors, about a
+/// fifth of the instructions of the same loops over a run-time `n`
+/// (docs/performance.md, session 19), for the same arithmetic and so the
+/// same answers.
+pub(crate) struct SizedBalance<const N: usize> {
+    /// `d_i`, carried from one matrix to the next as [`Balance`]'s.
+    d: [f64; N],
+    /// [`Balance`]'s buffers, kept so that a matrix does not clear them.
+    inv: [f64; N],
+    m: [[f64; N]; N],
+    sums: [f64; N],
+}
+
+impl<const N: usize> SizedBalance<N> {
+    /// `D = I`.
+    pub(crate) fn new() -> Self {
+        Self {
+            d: [1.0; N],
+            inv: [0.0; N],
+            m: [[0.0; N]; N],
+            sums: [0.0; N],
+        }
+    }
+
+    /// [`certifies_from`] on the leading `N x N` block of `a`.
+    #[inline(always)]
+    pub(crate) fn certifies(&mut self, a: &[f64], ld: usize, dt: f64) -> bool {
+        let Self { d, inv, m, sums } = self;
+        certify_in(N, a, ld, dt, d, inv, m.as_flattened_mut(), sums)
+    }
+}
+
+/// The certificate of [`certifies_from`] with its buffers: `d` (`n`, the
+/// start, left at the balancing reached), `inv` (`n`), `m` (`n * n`)
+/// and `sums` (`n`), whose contents on entry do not matter.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn certify_in(
+    n: usize,
+    a: &[f64],
+    ld: usize,
+    dt: f64,
+    d: &mut [f64],
+    inv: &mut [f64],
+    m: &mut [f64],
+    sums: &mut [f64],
+) -> bool {
+    debug_assert!(
+        n <= ld && a.len() >= n.saturating_sub(1) * ld + n,
+        "a holds an n x n block"
+    );
+    // Slices of the lengths the loops take, so they run without bounds
+    // checks (and unrolled where `n` is a constant).
+    let (d, inv, m, sums) = (&mut d[..n], &mut inv[..n], &mut m[..n * n], &mut sums[..n]);
     // D^-1 |A| D: entry (i, j) times d_j / d_i, exact (powers of two).
     if !scaled(n, a, ld, d, inv, m) {
         // A start that overflowed (or NaN entries): from D = I once more.
@@ -346,8 +404,7 @@ pub(crate) fn certifies_from(n: usize, a: &[f64], ld: usize, dt: f64, balance: &
     // condition sufficient. Row sums column by column: each row's terms
     // in the order j = 0, 1, ... as a row's own sum would take them.
     let mut holds = |m: &[f64]| {
-        sums.clear();
-        sums.resize(n, 0.0);
+        sums.fill(0.0);
         for column in m.chunks_exact(n) {
             for (s, &x) in sums.iter_mut().zip(column) {
                 *s += x;
@@ -375,18 +432,19 @@ pub(crate) fn certifies_from(n: usize, a: &[f64], ld: usize, dt: f64, balance: &
 /// when some `1 / d_i` is not exact, at an extreme `d_i`). Returns
 /// whether every entry is finite.
 #[inline(always)]
-fn scaled(n: usize, a: &[f64], ld: usize, d: &[f64], inv: &mut Vec<f64>, m: &mut Vec<f64>) -> bool {
-    inv.clear();
-    inv.extend(d.iter().map(|&di| 1.0 / di));
+fn scaled(n: usize, a: &[f64], ld: usize, d: &[f64], inv: &mut [f64], m: &mut [f64]) -> bool {
+    let (d, inv, m) = (&d[..n], &mut inv[..n], &mut m[..n * n]);
+    for (r, &di) in inv.iter_mut().zip(d) {
+        *r = 1.0 / di;
+    }
+    // Without an early exit, so the test runs a vector at a time.
     let exact = d
         .iter()
         .zip(inv.iter())
-        .all(|(&di, &r)| r.is_finite() && r * di == 1.0);
-    // Every entry is written: no clearing, and slices of length n so the
-    // loops run without bounds checks.
-    m.resize(n * n, 0.0);
-    let inv = &inv[..n];
-    for (j, &dj) in d.iter().enumerate().take(n) {
+        .fold(true, |all, (&di, &r)| all & (r.is_finite() & (r * di == 1.0)));
+    // Every entry is written: no clearing.
+    let inv = &*inv;
+    for (j, &dj) in d.iter().enumerate() {
         let column = &a[j * ld..j * ld + n];
         let out = &mut m[j * n..(j + 1) * n];
         if exact {
@@ -484,17 +542,38 @@ impl pulp::WithSimd for Certify<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> StepBound {
         let Self { sc, controller, dt } = self;
-        let filtered = controller.law().filter().is_some();
-        let n = if filtered { 9 } else { 6 };
-        let mut seen = StepBound::unbounded(filtered);
-        let mut balance = Balance::default();
-        for_each_jacobian(sc, controller, |t, phase, a| {
-            if !certifies_from(n, a.as_slice(), 9, dt, &mut balance) {
+        if controller.law().filter().is_some() {
+            certify_points(sc, controller, dt, SizedBalance::<9>::new())
+        } else {
+            certify_points(sc, controller, dt, SizedBalance::<6>::new())
+        }
+    }
+}
+
+/// [`Certify`]'s pass with the certificate of the loop's size, `N` (9
+/// with the filter's states, 6 without).
+#[inline(always)]
+fn certify_points<const N: usize>(
+    sc: &Scenario,
+    controller: &ControllerSpec,
+    dt: f64,
+    mut balance: SizedBalance<N>,
+) -> StepBound {
+    let filtered = N == 9;
+    let mut seen = StepBound::unbounded(filtered);
+    // Inlined, so that it runs on the caller's instruction set (a closure
+    // left out of line is compiled for the baseline).
+    for_each_jacobian(
+        sc,
+        controller,
+        #[inline(always)]
+        |t, phase, a| {
+            if !balance.certifies(a.as_slice(), 9, dt) {
                 seen.lower_by(eigenvalues(a, filtered), t, phase);
             }
-        });
-        seen
-    }
+        },
+    );
+    seen
 }
 
 #[cfg(test)]
@@ -515,7 +594,7 @@ mod tests {
             let a = |i: usize, j: usize| entries[(3 * i + j) % entries.len()];
             // Column-major, as certifies_from reads it.
             let stored: Vec<f64> = (0..9).map(|k| a(k % 3, k / 3)).collect();
-            let (mut inv, mut m) = (Vec::new(), Vec::new());
+            let (mut inv, mut m) = ([0.0; 3], [0.0; 9]);
             let finite = scaled(3, &stored, 3, w, &mut inv, &mut m);
             assert_eq!(finite, m.iter().all(|x| x.is_finite()), "d = {w:?}");
             for i in 0..3 {
@@ -591,6 +670,10 @@ mod tests {
             // Warm starts as check_step carries them, and one far off
             // (ratios of 2^60 between the d_i): any start stays sufficient.
             let mut warm = Balance::default();
+            // check_step's own certificate (the size a constant, the
+            // scratch on the stack) from the same start as `warm`: the
+            // same answers, matrix by matrix.
+            let (mut sized6, mut sized9) = (SizedBalance::<6>::new(), SizedBalance::<9>::new());
             let skewed = || Balance::from_d((0..n).map(|i| 2f64.powi(30 * (i as i32 % 3 - 1))).collect());
             for_each_jacobian(&sc, &c, |_, _, a| {
                 let exact = StepBound::unbounded(filtered);
@@ -599,6 +682,12 @@ mod tests {
                 for dt in [1e-6, 1e-5, 1e-4, 1e-3, 1e-2] {
                     let cold = certifies(n, a.as_slice(), 9, dt);
                     let warmed = certifies_from(n, a.as_slice(), 9, dt, &mut warm);
+                    let sized = if filtered {
+                        sized9.certifies(a.as_slice(), 9, dt)
+                    } else {
+                        sized6.certifies(a.as_slice(), 9, dt)
+                    };
+                    assert_eq!(sized, warmed, "{name}: the sized certificate at dt {dt}");
                     let far = certifies_from(n, a.as_slice(), 9, dt, &mut skewed());
                     for (start, ok) in [("cold", cold), ("warm", warmed), ("skewed", far)] {
                         assert!(
