@@ -337,11 +337,11 @@ pub(crate) fn certifies_from(n: usize, a: &[f64], ld: usize, dt: f64, balance: &
 }
 
 /// [`certifies_from`] for a size known when compiling (the SCARA's 6 and
-/// 9: its loop without and with the filter), its scratch on the stack:
-/// the loops over the entries then unroll and run on vectors, about a
-/// fifth of the instructions of the same loops over a run-time `n`
-/// (docs/performance.md, session 19), for the same arithmetic and so the
-/// same answers.
+/// 9: its loop without and with the filter), its scratch in arrays: the
+/// loops over the entries then unroll and run on vectors, for the same
+/// arithmetic and so the same answers (a sample's validation 117.8k ->
+/// 73.5k instructions with [`check_step`]'s closure inlined;
+/// docs/performance.md, session 19).
 pub(crate) struct SizedBalance<const N: usize> {
     /// `d_i`, carried from one matrix to the next as [`Balance`]'s.
     d: [f64; N],
@@ -559,6 +559,7 @@ fn certify_points<const N: usize>(
     dt: f64,
     mut balance: SizedBalance<N>,
 ) -> StepBound {
+    // The loop's states: q, qd (6), and u_f behind the filter (9).
     let filtered = N == 9;
     let mut seen = StepBound::unbounded(filtered);
     // Inlined, so that it runs on the caller's instruction set (a closure
