@@ -117,28 +117,40 @@ impl StepBound {
 }
 
 /// The Jacobian of the linearised closed loop (see the module docs).
+///
+/// `B`, `G` and `Gamma` are diagonal, so their products scale columns
+/// (`X B`) or rows (`Gamma X`): the one nonzero term of each entry of the
+/// full product, the same value (a full product adds `+-0` terms to it,
+/// which can change only the sign of a zero entry), for about a third of
+/// the arithmetic.
 #[inline(always)]
 pub fn jacobian(plant: &Plant, gains: &LinearGains, gamma: Option<V3>, q: &V3) -> M9 {
     let minv = plant.inertia(q).try_inverse().unwrap_or(M3::repeat(f64::NAN));
-    let b = M3::from_diagonal(&(V3::from(plant.robot.viscous) + plant.actuator.reflected_damping()));
-    let g = M3::from_diagonal(&plant.actuator.torque_per_volt());
+    let b = V3::from(plant.robot.viscous) + plant.actuator.reflected_damping();
+    let g = plant.actuator.torque_per_volt();
+    // `X diag(v)` and `diag(v) X`.
+    let times = |x: &M3, v: &V3| M3::from_fn(|i, j| x[(i, j)] * v[j]);
+    let scaled_rows = |v: &V3, x: &M3| M3::from_fn(|i, j| v[i] * x[(i, j)]);
     let mut a = M9::zeros();
     a.fixed_view_mut::<3, 3>(0, 3).copy_from(&M3::identity());
     match gamma {
         Some(gamma) => {
-            let gm = M3::from_diagonal(&gamma);
-            a.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-minv * b));
-            a.fixed_view_mut::<3, 3>(3, 6).copy_from(&(minv * g));
-            a.fixed_view_mut::<3, 3>(6, 0).copy_from(&(-gm * gains.kp));
+            // `Ka M^-1` first, as `Ka * M^-1 * B` associates.
+            let ka_minv = gains.ka * minv;
+            a.fixed_view_mut::<3, 3>(3, 3).copy_from(&-times(&minv, &b));
+            a.fixed_view_mut::<3, 3>(3, 6).copy_from(&times(&minv, &g));
+            a.fixed_view_mut::<3, 3>(6, 0)
+                .copy_from(&-scaled_rows(&gamma, &gains.kp));
             a.fixed_view_mut::<3, 3>(6, 3)
-                .copy_from(&(gm * (gains.ka * minv * b - gains.kv)));
+                .copy_from(&scaled_rows(&gamma, &(times(&ka_minv, &b) - gains.kv)));
             a.fixed_view_mut::<3, 3>(6, 6)
-                .copy_from(&(-gm * (gains.ka * minv * g + M3::identity())));
+                .copy_from(&-scaled_rows(&gamma, &(times(&ka_minv, &g) + M3::identity())));
         }
         None => {
-            a.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-minv * g * gains.kp));
+            a.fixed_view_mut::<3, 3>(3, 0)
+                .copy_from(&-(times(&minv, &g) * gains.kp));
             a.fixed_view_mut::<3, 3>(3, 3)
-                .copy_from(&(-minv * (g * gains.kv + b)));
+                .copy_from(&-(minv * (scaled_rows(&g, &gains.kv) + M3::from_diagonal(&b))));
         }
     }
     a
@@ -757,6 +769,76 @@ mod tests {
             assert_eq!(answers(level), base, "{level}");
         }
         simd::force(before).unwrap();
+    }
+
+    /// `jacobian`'s column and row scalings against the full products
+    /// with the diagonal matrices (the module docs' formula as written),
+    /// entry by entry (`==`: a zero's sign may differ), for every law, with
+    /// and without the filter, at the initial state and along the
+    /// reference, on the paper's robot and a heavier one.
+    #[test]
+    fn jacobian_scalings_equal_the_full_products() {
+        let full = |plant: &Plant, gains: &LinearGains, gamma: Option<V3>, q: &V3| -> M9 {
+            let minv = plant.inertia(q).try_inverse().unwrap();
+            let b = M3::from_diagonal(&(V3::from(plant.robot.viscous) + plant.actuator.reflected_damping()));
+            let g = M3::from_diagonal(&plant.actuator.torque_per_volt());
+            let mut a = M9::zeros();
+            a.fixed_view_mut::<3, 3>(0, 3).copy_from(&M3::identity());
+            match gamma {
+                Some(gamma) => {
+                    let gm = M3::from_diagonal(&gamma);
+                    a.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-minv * b));
+                    a.fixed_view_mut::<3, 3>(3, 6).copy_from(&(minv * g));
+                    a.fixed_view_mut::<3, 3>(6, 0).copy_from(&(-gm * gains.kp));
+                    a.fixed_view_mut::<3, 3>(6, 3)
+                        .copy_from(&(gm * (gains.ka * minv * b - gains.kv)));
+                    a.fixed_view_mut::<3, 3>(6, 6)
+                        .copy_from(&(-gm * (gains.ka * minv * g + M3::identity())));
+                }
+                None => {
+                    a.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-minv * g * gains.kp));
+                    a.fixed_view_mut::<3, 3>(3, 3)
+                        .copy_from(&(-minv * (g * gains.kv + b)));
+                }
+            }
+            a
+        };
+        let mut heavy = Scenario::paper();
+        heavy
+            .set_params(&[
+                ("robot.mass", &[3.0, 2.5, 1.5]),
+                ("actuator.gear", &[50.0, 30.0, 10.0]),
+            ])
+            .unwrap();
+        let mut compared = 0;
+        for sc in [Scenario::paper(), heavy] {
+            let nominal = sc.nominal_plant();
+            for (name, c) in crate::controllers::kernel_laws() {
+                let law = c.law();
+                for gamma in [law.filter(), None] {
+                    for t in [f64::NAN, 0.0, 0.37, 1.9] {
+                        let q = if t.is_nan() {
+                            V3::from(sc.initial.q)
+                        } else {
+                            sc.trajectory.sample(t).q
+                        };
+                        let gains = law.linear_gains(&nominal, &q);
+                        let (got, want) = (
+                            jacobian(&nominal, &gains, gamma, &q),
+                            full(&nominal, &gains, gamma, &q),
+                        );
+                        for (k, (x, y)) in got.iter().zip(want.iter()).enumerate() {
+                            assert!(
+                                x == y,
+                                "{name}, gamma {gamma:?}, t {t}: entry {k}: {x:e} against {y:e}"
+                            );
+                        }
+                        compared += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(compared, 2 * crate::controllers::kernel_laws().len() * 2 * 4);
     }
 
     #[test]
