@@ -833,6 +833,14 @@ mod tests {
                                 "{name}, gamma {gamma:?}, t {t}: entry {k}: {x:e} against {y:e}"
                             );
                         }
+                        // And the same bound from their eigenvalues, bit for bit.
+                        let filtered = gamma.is_some();
+                        let bound = |a: &M9| {
+                            let mut b = StepBound::unbounded(filtered);
+                            b.lower_by(eigenvalues(a, filtered), t, 0);
+                            b.max_dt
+                        };
+                        assert_eq!(bound(&got).to_bits(), bound(&want).to_bits(), "{name}, t {t}");
                         compared += 1;
                     }
                 }
