@@ -773,7 +773,8 @@ mod tests {
 
     /// `jacobian`'s column and row scalings against the full products
     /// with the diagonal matrices (the module docs' formula as written),
-    /// entry by entry (`==`: a zero's sign may differ), for every law, with
+    /// entry by entry (`==`: a zero's sign may differ), and the eigenvalue
+    /// bound of each bit for bit, for every law, with
     /// and without the filter, at the initial state and along the
     /// reference, on the paper's robot and a heavier one.
     #[test]
