@@ -129,28 +129,32 @@ pub fn jacobian(plant: &Plant, gains: &LinearGains, gamma: Option<V3>, q: &V3) -
     let b = V3::from(plant.robot.viscous) + plant.actuator.reflected_damping();
     let g = plant.actuator.torque_per_volt();
     // `X diag(v)` and `diag(v) X`.
-    let times = |x: &M3, v: &V3| M3::from_fn(|i, j| x[(i, j)] * v[j]);
-    let scaled_rows = |v: &V3, x: &M3| M3::from_fn(|i, j| v[i] * x[(i, j)]);
+    let scale_columns = |x: &M3, v: &V3| M3::from_fn(|i, j| x[(i, j)] * v[j]);
+    let scale_rows = |v: &V3, x: &M3| M3::from_fn(|i, j| v[i] * x[(i, j)]);
     let mut a = M9::zeros();
     a.fixed_view_mut::<3, 3>(0, 3).copy_from(&M3::identity());
     match gamma {
         Some(gamma) => {
             // `Ka M^-1` first, as `Ka * M^-1 * B` associates.
             let ka_minv = gains.ka * minv;
-            a.fixed_view_mut::<3, 3>(3, 3).copy_from(&-times(&minv, &b));
-            a.fixed_view_mut::<3, 3>(3, 6).copy_from(&times(&minv, &g));
+            a.fixed_view_mut::<3, 3>(3, 3)
+                .copy_from(&-scale_columns(&minv, &b));
+            a.fixed_view_mut::<3, 3>(3, 6)
+                .copy_from(&scale_columns(&minv, &g));
             a.fixed_view_mut::<3, 3>(6, 0)
-                .copy_from(&-scaled_rows(&gamma, &gains.kp));
+                .copy_from(&-scale_rows(&gamma, &gains.kp));
             a.fixed_view_mut::<3, 3>(6, 3)
-                .copy_from(&scaled_rows(&gamma, &(times(&ka_minv, &b) - gains.kv)));
-            a.fixed_view_mut::<3, 3>(6, 6)
-                .copy_from(&-scaled_rows(&gamma, &(times(&ka_minv, &g) + M3::identity())));
+                .copy_from(&scale_rows(&gamma, &(scale_columns(&ka_minv, &b) - gains.kv)));
+            a.fixed_view_mut::<3, 3>(6, 6).copy_from(&-scale_rows(
+                &gamma,
+                &(scale_columns(&ka_minv, &g) + M3::identity()),
+            ));
         }
         None => {
             a.fixed_view_mut::<3, 3>(3, 0)
-                .copy_from(&-(times(&minv, &g) * gains.kp));
+                .copy_from(&-(scale_columns(&minv, &g) * gains.kp));
             a.fixed_view_mut::<3, 3>(3, 3)
-                .copy_from(&-(minv * (scaled_rows(&g, &gains.kv) + M3::from_diagonal(&b))));
+                .copy_from(&-(minv * (scale_rows(&g, &gains.kv) + M3::from_diagonal(&b))));
         }
     }
     a
@@ -701,6 +705,13 @@ mod tests {
                         sized6.certifies(a.as_slice(), 9, dt)
                     };
                     assert_eq!(sized, warmed, "{name}: the sized certificate at dt {dt}");
+                    // And the same balancing carried to the next matrix.
+                    let sized_d: &[f64] = if filtered { &sized9.d } else { &sized6.d };
+                    assert_eq!(
+                        sized_d,
+                        warm.d.as_slice(),
+                        "{name}: the sized balancing at dt {dt}"
+                    );
                     let far = certifies_from(n, a.as_slice(), 9, dt, &mut skewed());
                     for (start, ok) in [("cold", cold), ("warm", warmed), ("skewed", far)] {
                         assert!(

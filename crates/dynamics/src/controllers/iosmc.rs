@@ -92,9 +92,12 @@ impl Iosmc {
         a: &[T; 9],
     ) -> ([T; 3], [T; 9]) {
         let sl = sliding_of(&self.c, e, de, r[0], r[1]);
-        // Written out, neither `array::map` nor a closure: LLVM left either
-        // out of line in the lane kernel without fat LTO (copies of the
-        // arrays on every call; see `real::Lanes::from_fn`).
+        // Written out, not `array::map`: its closure is called through a
+        // wrapper that LLVM left out of line in the lane kernel (copies of
+        // the arrays on every call; see `real::Lanes::from_fn`). Nor a
+        // closure of our own: written out, 891 instructions per sample-step
+        // against 894 (the `ci` build, measured before the closures below
+        // were inlined; docs/performance.md, session 19).
         let col = [
             m.unit[0].inertial_torque(sc, qd, sl.qdd_r, sl.qd_r),
             m.unit[1].inertial_torque(sc, qd, sl.qdd_r, sl.qd_r),
