@@ -16,6 +16,7 @@ use crate::controllers::ControllerSpec;
 use crate::error::{Error, Result};
 use crate::integrator::STAGES;
 use crate::measurement::{Mode, Sensor};
+use crate::multibody::dynamics::{aba_kernel, KernelModel};
 use crate::multibody::{Model, Workspace};
 use crate::params::Params;
 use crate::scenario::{on_grid, MAX_STEPS};
@@ -81,8 +82,9 @@ struct Loop<'a> {
 
 impl Loop<'_> {
     /// `dx = f(x)` at one stage, `r` the reference there, `tau_d` the
-    /// disturbance; leaves `u`, `u_app` for the caller.
-    fn eval(&mut self, plant: &Model, x: &[f64], r: [&[f64]; 3], tau_d: &[f64], dx: &mut [f64]) {
+    /// disturbance, `plant` the phase's model and its kernel form; leaves
+    /// `u`, `u_app` for the caller.
+    fn eval(&mut self, plant: Plant<'_>, x: &[f64], r: [&[f64]; 3], tau_d: &[f64], dx: &mut [f64]) {
         let n = self.n;
         let (q, rest) = x.split_at(n);
         let (qd, rest) = rest.split_at(n);
@@ -175,15 +177,31 @@ impl Loop<'_> {
 
     /// `(M + N^2 Jm) qdd = N Kt u_app - C qd - G - F(qd) - N^2 Dm qd - tau_d`
     /// (eq 5 in torque units) by ABA with the rotors as armature.
-    fn acceleration(&mut self, plant: &Model, q: &[f64], qd: &[f64], tau_d: &[f64]) {
-        plant.friction(qd, &mut self.fric);
+    fn acceleration(&mut self, plant: Plant<'_>, q: &[f64], qd: &[f64], tau_d: &[f64]) {
+        plant.model.friction(qd, &mut self.fric);
         let m = self.motors;
         for i in 0..self.n {
             self.tau[i] =
                 m.torque_per_volt[i] * self.u_app[i] - self.fric[i] - m.damping[i] * qd[i] - tau_d[i];
         }
-        plant.aba_with_armature(&mut self.ws, q, qd, &self.tau, &m.inertia, &mut self.qdd);
+        aba_kernel(
+            plant.kernel,
+            &mut self.ws.tree,
+            q,
+            qd,
+            &self.tau,
+            Some(&m.inertia),
+            &mut self.qdd,
+        );
     }
+}
+
+/// A phase's plant: the model and its kernel form, built once per phase
+/// (what `Model::aba_with_armature` would rebuild on every call).
+#[derive(Clone, Copy)]
+struct Plant<'a> {
+    model: &'a Model,
+    kernel: &'a KernelModel,
 }
 
 /// The time signals at the three RK4 nodes of a step (`t`, `t + h/2`,
@@ -368,6 +386,11 @@ pub fn simulate_arm(sc: &ArmScenario, controller: &ControllerSpec, opts: &SimOpt
     let n = sc.dof();
     let dt = opts.dt;
     let nominal = &phases[0].1;
+    let kernels: Vec<KernelModel> = phases.iter().map(|(_, m)| KernelModel::of(m)).collect();
+    let plant_of = |p: usize| Plant {
+        model: &phases[p].1,
+        kernel: &kernels[p],
+    };
     let ns = law.states(n);
     let len = 5 * n + ns;
     let mut x = vec![0.0; len];
@@ -447,7 +470,7 @@ pub fn simulate_arm(sc: &ArmScenario, controller: &ControllerSpec, opts: &SimOpt
         }
         nodes.fill(sc, 1, t + 0.5 * dt, &active);
         nodes.fill(sc, 2, (step + 1) as f64 * dt, &active);
-        let plant = &phases[phase].1;
+        let plant = plant_of(phase);
         if let Some(s) = sensor.as_mut() {
             if step % sample_every == 0 {
                 // Sample, run the law once, hold its output (ZOH).
@@ -504,7 +527,7 @@ pub fn simulate_arm(sc: &ArmScenario, controller: &ControllerSpec, opts: &SimOpt
         *a = n_steps >= s;
     }
     nodes.fill(sc, 0, t, &active);
-    lp.eval(&phases[phase].1, &x, nodes.r(0), &nodes.tau_d[0], &mut k);
+    lp.eval(plant_of(phase), &x, nodes.r(0), &nodes.tau_d[0], &mut k);
     for i in 0..n {
         e[i] = nodes.r[0][0][i] - x[i];
     }

@@ -6,6 +6,7 @@
 use nalgebra::{DMatrix, Vector6};
 
 use super::model::{Model, Workspace};
+use super::tree::{Kinematics, RigidInertia, TreeWork};
 
 impl Model {
     /// Forward pass shared by the algorithms: body placements, velocities
@@ -143,35 +144,93 @@ impl Model {
         armature: Option<&[f64]>,
         qdd: &mut [f64],
     ) {
-        self.check_len(&[q, qd, tau, qdd]);
-        assert_eq!(
-            ws.dof(),
-            self.dof(),
-            "workspace for {} joints, model has {}",
-            ws.dof(),
-            self.dof()
-        );
         // The kernel's form of the model, into the workspace (its buffers
         // keep their capacity: nothing allocated after the first call).
-        ws.kin.refill(self);
-        ws.bodies.clear();
-        ws.bodies.extend(
-            self.bodies
-                .iter()
-                .map(|b| super::tree::RigidInertia::of(&b.inertia)),
-        );
-        // On the best instruction set, as the lanes: the kernel's fused
-        // multiply-adds are one instruction there, a libm call on the
-        // baseline (the same bits either way).
-        crate::simd::Arch::active().dispatch(super::tree::Aba {
-            kin: &ws.kin,
-            bodies: &ws.bodies,
-            ws: &mut ws.tree,
-            q,
-            qd,
-            tau,
-            armature,
-            qdd,
-        });
+        // A caller that steps one model many times builds it once instead
+        // (`KernelModel::of`, `aba_kernel`: the same bits).
+        ws.kernel.refill(self);
+        aba_kernel(&ws.kernel, &mut ws.tree, q, qd, tau, armature, qdd);
     }
+}
+
+/// A model in the kernel's form (`multibody/tree.rs`): its joints'
+/// constant parts, gravity and bodies as [`aba_kernel`] reads them. Built
+/// from the model's fields on every [`Model::aba`] call (they are public
+/// and may change between calls); a loop that steps one model many times,
+/// as a run does between plant phases, builds it once (the rebuild was
+/// 13 % of a lone Panda step's instructions: docs/performance.md,
+/// session 20).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct KernelModel {
+    kin: Kinematics,
+    bodies: Vec<RigidInertia<f64>>,
+}
+
+impl KernelModel {
+    /// `model`'s.
+    pub(crate) fn of(model: &Model) -> Self {
+        let mut k = Self::with_capacity(model.dof());
+        k.refill(model);
+        k
+    }
+
+    /// Empty, with room for `n` joints.
+    pub(crate) fn with_capacity(n: usize) -> Self {
+        Self {
+            kin: Kinematics::with_capacity(n),
+            bodies: Vec::with_capacity(n),
+        }
+    }
+
+    /// Overwrite with `model`'s (no allocation once the capacity is there).
+    pub(crate) fn refill(&mut self, model: &Model) {
+        self.kin.refill(model);
+        self.bodies.clear();
+        self.bodies
+            .extend(model.bodies.iter().map(|b| RigidInertia::of(&b.inertia)));
+    }
+
+    /// The number of joints.
+    pub(crate) fn dof(&self) -> usize {
+        self.kin.dof()
+    }
+}
+
+/// [`Model::aba_with_armature`] (`armature` `None`: [`Model::aba`]) on a
+/// model already in the kernel's form, `tree` its scratch.
+///
+/// # Panics
+/// If a slice's length or `tree`'s size is not the model's.
+pub(crate) fn aba_kernel(
+    model: &KernelModel,
+    tree: &mut TreeWork<f64>,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+    armature: Option<&[f64]>,
+    qdd: &mut [f64],
+) {
+    let n = model.dof();
+    for x in [q, qd, tau, &*qdd].into_iter().chain(armature) {
+        assert_eq!(x.len(), n, "state length {} != dof {n}", x.len());
+    }
+    assert_eq!(
+        tree.dof(),
+        n,
+        "workspace for {} joints, model has {n}",
+        tree.dof()
+    );
+    // On the best instruction set, as the lanes: the kernel's fused
+    // multiply-adds are one instruction there, a libm call on the
+    // baseline (the same bits either way).
+    crate::simd::Arch::active().dispatch(super::tree::Aba {
+        kin: &model.kin,
+        bodies: &model.bodies,
+        ws: tree,
+        q,
+        qd,
+        tau,
+        armature,
+        qdd,
+    });
 }

@@ -293,8 +293,7 @@ pub struct Workspace {
     pub(crate) ic: Vec<Inertia>,
     pub(crate) m6: Vec<Matrix6<f64>>,
     pub(crate) b6: Vec<Matrix6<f64>>,
-    pub(crate) kin: super::tree::Kinematics,
-    pub(crate) bodies: Vec<super::tree::RigidInertia<f64>>,
+    pub(crate) kernel: super::dynamics::KernelModel,
     pub(crate) tree: super::tree::TreeWork<f64>,
 }
 
@@ -313,8 +312,7 @@ impl Workspace {
             ic: vec![Inertia::zero(); n],
             m6: vec![Matrix6::zeros(); n],
             b6: vec![Matrix6::zeros(); n],
-            kin: super::tree::Kinematics::with_capacity(n),
-            bodies: Vec::with_capacity(n),
+            kernel: super::dynamics::KernelModel::with_capacity(n),
             tree: super::tree::TreeWork::new(n),
         }
     }

@@ -294,6 +294,11 @@ impl<T: Real> TreeWork<T> {
         };
         Self { j: vec![one; n] }
     }
+
+    /// The number of joints it is sized for.
+    pub(crate) fn dof(&self) -> usize {
+        self.j.len()
+    }
 }
 
 #[inline(always)]
