@@ -32,22 +32,24 @@ pub struct Nodes {
 /// the disturbance (but its scale), the step and the switch-on steps only,
 /// which is what lets a batch share one generator across samples.
 ///
-/// The reference's sinusoids are held term by term, four to a row (joints
-/// 0-2 of term `i`, then a padding entry that stays `sin 0 = 0` and
-/// weighs 0), so the rotation and the three joints' sums are four-wide
-/// operations; each joint still sums its terms in `Trajectory::sample`'s
-/// order, so the bits are the same. The disturbance's sinusoids (one per
-/// term, shared by the joints) are four to a row too. Each term's values
-/// sit together in one struct (`RefTerm`, `DistTerm`), so a loop over the
-/// terms has one length to check.
+/// Every sinusoid is held in a row of four ([`Rotor`]): the reference's
+/// term by term (joints 0-2 of term `i`, then a padding entry that stays
+/// `sin 0 = 0` and weighs 0), then the disturbance's (one per term, shared
+/// by the joints) four terms to a row, so the rotation and the joints'
+/// sums are four-wide operations over rows of fixed size, in one loop
+/// each; each joint still sums its terms in `Trajectory::sample`'s and
+/// `Disturbance::torque`'s order, so the bits are the same.
 #[derive(Debug, Clone)]
 pub struct Signals {
     offset: [f64; 3],
+    /// The sinusoids: rows `0..reference.len()` the reference's terms,
+    /// the rest the disturbance's rows.
+    rot: Vec<Rotor>,
+    /// Each row of `rot`: frequency and phase (padding 0), for the
+    /// re-anchoring.
+    anchor: Vec<(Row, Row)>,
     reference: Vec<RefTerm>,
-    disturbance: Vec<DistTerm>,
-    // The disturbance's sinusoids four to a row: term k's is entry
-    // `k % 4` of `dist_rot[k / 4]`.
-    dist_rot: Vec<Rotor>,
+    disturbance: Vec<DistRow>,
     h: f64,
     /// The reference at the last node of the last step.
     last: RefSample,
@@ -97,26 +99,79 @@ impl Rotor {
 }
 
 /// Reference term `i` of joints 0-2 (and the padding entry): `a`, `a w`,
-/// `(a w) w` (the rounding of `Trajectory::sample`'s products), frequency,
-/// phase and its sinusoids.
+/// `(a w) w` (the rounding of `Trajectory::sample`'s products).
 #[derive(Debug, Clone, Copy)]
 struct RefTerm {
     a: Row,
     aw: Row,
     aw2: Row,
-    w: Row,
-    phase: Row,
-    rot: Rotor,
 }
 
-/// Disturbance term `k`: amplitude per joint (a row of 4, padding 0, as
-/// the reference's), switch-on step, frequency and phase.
+/// Four disturbance terms (a row of [`Signals::rot`]): term `l`'s
+/// amplitude per joint (`amp[l]`, padding 0) and switch-on step. A padding
+/// term has amplitude 0 and `sin 0 = 0`, so it adds `+0`, which leaves
+/// every sum as it is.
 #[derive(Debug, Clone, Copy)]
-struct DistTerm {
-    amp: Row,
-    on_step: usize,
-    w: f64,
-    phase: f64,
+struct DistRow {
+    amp: [Row; 4],
+    on_step: [usize; 4],
+}
+
+/// A reference sample's sums, four-wide: `q`, `qd`, `qdd` of joints 0-2
+/// (and the padding entry).
+struct RefSums {
+    q: Row,
+    qd: Row,
+    qdd: Row,
+}
+
+impl RefSums {
+    #[inline(always)]
+    fn new(offset: &[f64; 3]) -> Self {
+        Self {
+            q: [offset[0], offset[1], offset[2], 0.0],
+            qd: [0.0; 4],
+            qdd: [0.0; 4],
+        }
+    }
+
+    #[inline(always)]
+    fn sample(&self) -> RefSample {
+        let v = |r: &Row| V3::new(r[0], r[1], r[2]);
+        RefSample {
+            q: v(&self.q),
+            qd: v(&self.qd),
+            qdd: v(&self.qdd),
+        }
+    }
+}
+
+impl RefTerm {
+    /// The term at `rot`'s current value, added to `r`.
+    #[inline(always)]
+    fn add_to(&self, rot: &Rotor, r: &mut RefSums) {
+        for l in 0..4 {
+            r.q[l] += self.a[l] * rot.s[l];
+            r.qd[l] += self.aw[l] * rot.c[l];
+            r.qdd[l] -= self.aw2[l] * rot.s[l];
+        }
+    }
+}
+
+impl DistRow {
+    /// The row's terms active at step `n`, at `rot`'s current value, added
+    /// to `tau` in term order. An inactive term adds `amp * 0 = +-0`, which
+    /// leaves every sum as it is: a sum that starts at `+0` is never `-0`
+    /// (the same bits as skipping the term, without a branch per term).
+    #[inline(always)]
+    fn add_to(&self, rot: &Rotor, n: usize, tau: &mut Row) {
+        for l in 0..4 {
+            let s = if n >= self.on_step[l] { rot.s[l] } else { 0.0 };
+            for (tau, a) in tau.iter_mut().zip(&self.amp[l]) {
+                *tau += a * s;
+            }
+        }
+    }
 }
 
 impl Signals {
@@ -135,47 +190,38 @@ impl Signals {
             .collect();
         let aw2: Vec<f64> = aw.iter().zip(&traj.omega).map(|(aw, w)| aw * w).collect();
         let reference = (0..k)
-            .map(|i| {
-                let w = row(&traj.omega, i);
-                RefTerm {
-                    a: row(&traj.amplitude, i),
-                    aw: row(&aw, i),
-                    aw2: row(&aw2, i),
-                    w,
-                    phase: row(&traj.phase, i),
-                    rot: Rotor::new(&w, h),
-                }
+            .map(|i| RefTerm {
+                a: row(&traj.amplitude, i),
+                aw: row(&aw, i),
+                aw2: row(&aw2, i),
             })
             .collect();
-        let disturbance: Vec<DistTerm> = (0..dist.terms())
-            .map(|k| DistTerm {
-                amp: [
-                    dist.amplitude[3 * k],
-                    dist.amplitude[3 * k + 1],
-                    dist.amplitude[3 * k + 2],
-                    0.0,
-                ],
-                on_step: on_step[k],
-                w: dist.omega[k],
-                phase: dist.phase[k],
-            })
+        let mut anchor: Vec<(Row, Row)> = (0..k)
+            .map(|i| (row(&traj.omega, i), row(&traj.phase, i)))
             .collect();
-        // The disturbance's frequencies four to a row, padding 0.
-        let dist_rot = disturbance
-            .chunks(4)
-            .map(|terms| {
-                let mut row = [0.0; 4];
-                for (r, d) in row.iter_mut().zip(terms) {
-                    *r = d.w;
-                }
-                Rotor::new(&row, h)
-            })
-            .collect();
+        let mut disturbance = Vec::new();
+        for first in (0..dist.terms()).step_by(4) {
+            let mut d = DistRow {
+                amp: [[0.0; 4]; 4],
+                on_step: [0; 4],
+            };
+            let (mut w, mut phase) = ([0.0; 4], [0.0; 4]);
+            for (l, k) in (first..dist.terms().min(first + 4)).enumerate() {
+                let a = &dist.amplitude[3 * k..3 * k + 3];
+                d.amp[l] = [a[0], a[1], a[2], 0.0];
+                d.on_step[l] = on_step[k];
+                (w[l], phase[l]) = (dist.omega[k], dist.phase[k]);
+            }
+            disturbance.push(d);
+            anchor.push((w, phase));
+        }
+        let rot = anchor.iter().map(|(w, _)| Rotor::new(w, h)).collect();
         let mut s = Self {
             offset: traj.offset,
+            rot,
+            anchor,
             reference,
             disturbance,
-            dist_rot,
             h,
             last: RefSample {
                 q: V3::zeros(),
@@ -189,67 +235,47 @@ impl Signals {
     }
 
     fn anchor(&mut self, t: f64) {
-        for term in &mut self.reference {
+        for (rot, (w, phase)) in self.rot.iter_mut().zip(&self.anchor) {
             for l in 0..4 {
-                (term.rot.s[l], term.rot.c[l]) = Real::sin_cos(term.w[l] * t + term.phase[l]);
+                (rot.s[l], rot.c[l]) = Real::sin_cos(w[l] * t + phase[l]);
             }
-        }
-        for (k, d) in self.disturbance.iter().enumerate() {
-            let rot = &mut self.dist_rot[k / 4];
-            (rot.s[k % 4], rot.c[k % 4]) = Real::sin_cos(d.w * t + d.phase);
-        }
-    }
-
-    #[inline(always)]
-    fn rotate(&mut self) {
-        for term in &mut self.reference {
-            term.rot.rotate();
-        }
-        for rot in &mut self.dist_rot {
-            rot.rotate();
         }
     }
 
     #[inline(always)]
     fn sample(&self, n: usize) -> (RefSample, V3) {
-        (self.sample_reference(), self.sample_disturbance(n))
+        let k = self.reference.len();
+        let mut r = RefSums::new(&self.offset);
+        for (t, rot) in self.reference.iter().zip(&self.rot[..k]) {
+            t.add_to(rot, &mut r);
+        }
+        (r.sample(), self.sample_disturbance(n))
     }
 
-    #[inline(always)]
-    fn sample_reference(&self) -> RefSample {
-        let mut q = [self.offset[0], self.offset[1], self.offset[2], 0.0];
-        let mut qd = [0.0; 4];
-        let mut qdd = [0.0; 4];
-        for t in &self.reference {
-            for l in 0..4 {
-                q[l] += t.a[l] * t.rot.s[l];
-                qd[l] += t.aw[l] * t.rot.c[l];
-                qdd[l] -= t.aw2[l] * t.rot.s[l];
-            }
-        }
-        RefSample {
-            q: V3::new(q[0], q[1], q[2]),
-            qd: V3::new(qd[0], qd[1], qd[2]),
-            qdd: V3::new(qdd[0], qdd[1], qdd[2]),
-        }
-    }
-
-    /// The terms active at step `n`, summed in term order, four-wide. An
-    /// inactive term adds `amp * 0 = +-0`, which leaves every sum as it is:
-    /// a sum that starts at `+0` is never `-0` (the same bits as skipping
-    /// the term, without a branch per term).
+    /// The terms active at step `n`, summed in term order, four-wide.
     #[inline(always)]
     fn sample_disturbance(&self, n: usize) -> V3 {
+        let k = self.reference.len();
         let mut tau = [0.0; 4];
-        for (terms, rot) in self.disturbance.chunks(4).zip(&self.dist_rot) {
-            for (d, &s) in terms.iter().zip(&rot.s) {
-                let s = if n >= d.on_step { s } else { 0.0 };
-                for (tau, a) in tau.iter_mut().zip(&d.amp) {
-                    *tau += a * s;
-                }
-            }
+        for (d, rot) in self.disturbance.iter().zip(&self.rot[k..]) {
+            d.add_to(rot, n, &mut tau);
         }
         V3::new(tau[0], tau[1], tau[2])
+    }
+
+    #[inline(always)]
+    fn rotate(&mut self) {
+        for rot in &mut self.rot {
+            rot.rotate();
+        }
+    }
+
+    /// Whether a disturbance term switches on at step `n`.
+    #[inline(always)]
+    fn switches_at(&self, n: usize) -> bool {
+        self.disturbance
+            .iter()
+            .any(|d| d.on_step.iter().fold(false, |any, &on| any | (on == n)))
     }
 
     /// The nodes of step `n` (whose start time is `n h`); leaves the
@@ -266,7 +292,8 @@ impl Signals {
             // The sinusoids have not moved since the last node of step
             // n - 1, so its reference and disturbance are this step's
             // first node (bit for bit), unless a term switches on now.
-            let d0 = if self.disturbance.iter().any(|d| d.on_step == n) {
+            // (A padding term's step 0 never matches here: step 0 anchors.)
+            let d0 = if self.switches_at(n) {
                 self.sample_disturbance(n)
             } else {
                 self.last_tau
@@ -348,6 +375,42 @@ mod tests {
                 let t = n as f64 * h;
                 let direct = dist.torque(t, |k| n >= on[k]);
                 assert_eq!(bits(&a.tau_d[0]), bits(&direct), "anchor step {n}");
+            }
+        }
+    }
+
+    /// Five disturbance terms (two rows of four, three padding entries),
+    /// one of them negative and switching on between anchors: at every
+    /// anchor step node 0 is `Disturbance::torque` bit for bit (the padding
+    /// adds `+0`, which changes no sum), and every node is within the
+    /// rotation's drift of it.
+    #[test]
+    fn padded_rows_give_the_direct_disturbance() {
+        let traj = Trajectory::default();
+        let dist = Disturbance {
+            scale: 1.0,
+            t_on: vec![0.0, 0.0, 0.03, 0.0, 0.05],
+            amplitude: vec![
+                3.0, -1.0, 0.5, 5.0, 5.0, 5.0, -4.0, 2.0, 1e-3, 0.7, -0.2, 0.0, -2.5, 1.5, 3.5,
+            ],
+            omega: vec![1.0, 3.0, 5.0, 11.0, 0.3],
+            phase: vec![0.0, 0.4, -1.0, 2.0, 0.1],
+        };
+        let h = 1e-4;
+        let on: Vec<usize> = vec![0, 0, 300, 0, 500];
+        let mut sig = Signals::new(&traj, &dist, h, on.clone());
+        let bits = |v: &V3| v.map(f64::to_bits);
+        for n in 0..1500 {
+            let nodes = sig.step(n);
+            for (node, dt) in [0.0, 0.5, 1.0].iter().enumerate() {
+                let t = (n as f64 + dt) * h;
+                let direct = dist.torque(t, |k| n >= on[k]);
+                let dev = (nodes.tau_d[node] - direct).abs().max();
+                assert!(dev < 1e-12, "step {n} node {node}: {dev:e}");
+            }
+            if n % ANCHOR_EVERY == 0 {
+                let direct = dist.torque(n as f64 * h, |k| n >= on[k]);
+                assert_eq!(bits(&nodes.tau_d[0]), bits(&direct), "anchor step {n}");
             }
         }
     }
