@@ -15,6 +15,8 @@ use nalgebra::DMatrix;
 
 use crate::controllers::{ControllerSpec, JointValues, MAX_JOINTS};
 use crate::error::{Error, Expected, Got, Result};
+use crate::multibody::dynamics::{rnea_kernel, KernelModel};
+use crate::multibody::tree::TreeWork;
 use crate::multibody::{Model, Workspace};
 use crate::robot::sgn;
 
@@ -93,6 +95,7 @@ fn per_joint<const CAP: usize>(path: &str, v: &JointValues<CAP>, n: usize) -> Re
 #[derive(Debug, Clone)]
 pub struct LawWork {
     ws: Workspace,
+    tree: TreeWork<f64>,
     m: DMatrix<f64>,
     c: DMatrix<f64>,
     y: DMatrix<f64>,
@@ -109,6 +112,7 @@ impl LawWork {
     pub fn new(n: usize, regressor: bool) -> Self {
         Self {
             ws: Workspace::new(n),
+            tree: TreeWork::new(n),
             m: DMatrix::zeros(n, n),
             c: DMatrix::zeros(n, n),
             y: DMatrix::zeros(if regressor { n } else { 0 }, if regressor { 10 * n } else { 0 }),
@@ -134,6 +138,8 @@ pub struct ArmCtx<'a> {
     pub r: [&'a [f64]; 3],
     /// The nominal model (pre-event).
     pub nominal: &'a Model,
+    /// The nominal model in the kernel's form (built once per run).
+    pub(crate) nominal_kernel: &'a KernelModel,
     /// The actuator terms.
     pub motors: &'a Motors,
 }
@@ -244,7 +250,7 @@ impl ArmLaw {
                     w.a[i] = rqdd[i] + kv[i] * (rqd[i] - cx.qd[i]) + kp[i] * (rq[i] - cx.q[i]);
                 }
                 // (M + N^2 Jm) v + C qd + G in one RNEA.
-                cx.nominal.rnea(&mut w.ws, cx.q, cx.qd, &w.a, &mut w.b);
+                rnea_kernel(cx.nominal_kernel, &mut w.tree, cx.q, cx.qd, &w.a, &mut w.b);
                 if *friction_compensation {
                     cx.nominal.friction(cx.qd, &mut w.g);
                 }

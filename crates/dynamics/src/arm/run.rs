@@ -66,6 +66,7 @@ struct Loop<'a> {
     n: usize,
     law: &'a ArmLaw,
     nominal: &'a Model,
+    nominal_kernel: &'a KernelModel,
     motors: &'a Motors,
     u_max: &'a [f64],
     work: LawWork,
@@ -110,6 +111,7 @@ impl Loop<'_> {
             qdd: &self.qdd,
             r,
             nominal: self.nominal,
+            nominal_kernel: self.nominal_kernel,
             motors: self.motors,
         };
         match &self.held {
@@ -160,6 +162,7 @@ impl Loop<'_> {
             qdd: ydd,
             r,
             nominal: self.nominal,
+            nominal_kernel: self.nominal_kernel,
             motors: self.motors,
         };
         let held = self.held.as_mut().expect("measured mode holds an output");
@@ -401,6 +404,7 @@ pub fn simulate_arm(sc: &ArmScenario, controller: &ControllerSpec, opts: &SimOpt
         n,
         law: &law,
         nominal,
+        nominal_kernel: &kernels[0],
         motors: &motors,
         u_max: &sc.actuator.u_max,
         work: law.work(n),

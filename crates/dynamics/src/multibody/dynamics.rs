@@ -234,3 +234,38 @@ pub(crate) fn aba_kernel(
         qdd,
     });
 }
+
+/// [`Model::rnea`] on a model already in the kernel's form, `tree` its
+/// scratch: `tau = M(q) qdd + C(q, qd) qd + G(q)` with the sparse axes of
+/// the kernel (equal to [`Model::rnea`] up to rounding).
+///
+/// # Panics
+/// If a slice's length or `tree`'s size is not the model's.
+pub(crate) fn rnea_kernel(
+    model: &KernelModel,
+    tree: &mut TreeWork<f64>,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    tau: &mut [f64],
+) {
+    let n = model.dof();
+    for x in [q, qd, qdd, &*tau] {
+        assert_eq!(x.len(), n, "state length {} != dof {n}", x.len());
+    }
+    assert_eq!(
+        tree.dof(),
+        n,
+        "workspace for {} joints, model has {n}",
+        tree.dof()
+    );
+    crate::simd::Arch::active().dispatch(super::tree::Rnea {
+        kin: &model.kin,
+        bodies: &model.bodies,
+        ws: tree,
+        q,
+        qd,
+        qdd,
+        tau,
+    });
+}

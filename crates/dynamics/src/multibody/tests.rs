@@ -316,6 +316,40 @@ fn aba_equals_crba_solve_of_rnea() {
     }
 }
 
+/// The kernel's RNEA (`tree::Rnea`: sparse axes and placements, fused
+/// products) equals `Model::rnea` (the 6x6 spatial form, checked against
+/// Pinocchio in tests/test_multibody.py) to rounding, on the library
+/// robots and random trees (general axes, prismatic joints, a branch),
+/// with the workspace reused across states.
+#[test]
+fn kernel_rnea_equals_model_rnea() {
+    use super::dynamics::{rnea_kernel, KernelModel};
+    let mut rng = Rng(11);
+    let mut all = models(&mut rng);
+    all.push(library::scara(&Scara::default()).unwrap());
+    for model in all {
+        let n = model.dof();
+        let km = KernelModel::of(&model);
+        let mut tree = super::tree::TreeWork::new(n);
+        let mut worst: f64 = 0.0;
+        for _ in 0..20 {
+            let (q, qd, qdd) = (rng.vec(n, 3.0), rng.vec(n, 3.0), rng.vec(n, 10.0));
+            let want = rnea(&model, &q, &qd, &qdd);
+            let mut got = vec![0.0; n];
+            rnea_kernel(&km, &mut tree, &q, &qd, &qdd, &mut got);
+            let scale = 1.0 + want.abs().max();
+            for i in 0..n {
+                worst = worst.max((got[i] - want[i]).abs() / scale);
+            }
+        }
+        assert!(
+            worst < 1e-12,
+            "{}: worst relative deviation {worst:e}",
+            model.name
+        );
+    }
+}
+
 #[test]
 fn regressor_times_parameters_is_the_dynamics() {
     let mut rng = Rng(4);

@@ -993,12 +993,22 @@ fn force_to_parent<T: Real>(r: &Frame<'_, T>, p: &V3<T>, at_origin: bool, f: &V6
     [n[0], n[1], n[2], fl[0], fl[1], fl[2]]
 }
 
+/// `I m` of a rigid body (RBDA eq 2.63, about the frame origin): the
+/// moment `ibar w + h x l` and the force `m l - h x w` of the motion
+/// `m = [w; l]`.
+#[inline(always)]
+fn rigid_mul<T: Real>(b: &RigidInertia<T>, m: &V6<T>) -> (V3<T>, V3<T>) {
+    let (w, vl) = ([m[0], m[1], m[2]], [m[3], m[4], m[5]]);
+    let n = cross_add(&b.h, &vl, &sym_mul(&b.ibar, &w));
+    let f = cross_sub(&b.h, &w, &[vl[0] * b.mass, vl[1] * b.mass, vl[2] * b.mass]);
+    (n, f)
+}
+
 /// The bias force `v x* (I v)` of a rigid body.
 #[inline(always)]
 fn bias_force<T: Real>(b: &RigidInertia<T>, v: &V6<T>) -> V6<T> {
     let (w, vl) = ([v[0], v[1], v[2]], [v[3], v[4], v[5]]);
-    let n = cross_add(&b.h, &vl, &sym_mul(&b.ibar, &w));
-    let f = cross_sub(&b.h, &w, &[vl[0] * b.mass, vl[1] * b.mass, vl[2] * b.mass]);
+    let (n, f) = rigid_mul(b, v);
     let top = cross_add(&vl, &f, &cross(&w, &n));
     let bot = cross(&w, &f);
     [top[0], top[1], top[2], bot[0], bot[1], bot[2]]
@@ -1309,6 +1319,103 @@ fn acceleration_pass<T: Real>(args: &mut Aba<'_, T>) {
             add_s(&ax, &mut a, qi);
             wi.a = a;
         });
+    }
+}
+
+/// Inverse dynamics by RNEA (RBDA table 5.1, gravity as the base
+/// acceleration `-g`) in the kernel's form, with the sparse joint axes
+/// and placements of [`aba`]: `tau = M(q) qdd + C(q, qd) qd + G(q)`. The
+/// same sums as [`super::Model::rnea`] up to rounding (tested against it
+/// on every library robot); as an operation, for
+/// [`crate::simd::Arch::dispatch`].
+pub(crate) struct Rnea<'a, T> {
+    pub(crate) kin: &'a Kinematics,
+    pub(crate) bodies: &'a [RigidInertia<T>],
+    pub(crate) ws: &'a mut TreeWork<T>,
+    pub(crate) q: &'a [T],
+    pub(crate) qd: &'a [T],
+    pub(crate) qdd: &'a [T],
+    pub(crate) tau: &'a mut [T],
+}
+
+impl<T: Real> pulp::WithSimd for Rnea<'_, T> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let n = self.kin.dof();
+        let joints = &self.kin.joints[..n];
+        let (bodies, q, qd, qdd) = (&self.bodies[..n], &self.q[..n], &self.qd[..n], &self.qdd[..n]);
+        let tau = &mut self.tau[..n];
+        let w = &mut self.ws.j[..n];
+        let g = self.kin.gravity;
+        let a0: V6<T> = [
+            k(0.0),
+            k(0.0),
+            k(0.0),
+            T::splat(-g[0]),
+            T::splat(-g[1]),
+            T::splat(-g[2]),
+        ];
+        for ((wi, j), &q) in w.iter_mut().zip(joints).zip(q) {
+            if matches!(j.axis, Axis::RevUnit(_) | Axis::Rev(_)) {
+                let (s, c) = q.sin_cos();
+                wi.sc = [s, c];
+            }
+        }
+        // Outward: placements, velocities, accelerations and each body's
+        // force `I a + v x* (I v)` (held in `pa`).
+        for i in 0..n {
+            let j = &joints[i];
+            by_axis!(j.axis, |ax| {
+                let (vp, ap) = match j.parent {
+                    Some(pi) => (Some(w[pi].v), w[pi].a),
+                    None => (None, a0),
+                };
+                let wi = &mut w[i];
+                joint_pose(&ax, j, q[i], &mut wi.rot, &mut wi.trans, &wi.sc);
+                let frame = Frame::new(ax, j, &wi.rot, &wi.sc);
+                let vj = s_times(&ax, qd[i]);
+                let v = match vp {
+                    Some(vp) => {
+                        let vp = motion_to_child(&frame, &wi.trans, j.at_origin, &vp);
+                        build(|e| vp[e] + vj[e])
+                    }
+                    None => vj,
+                };
+                let x = motion_to_child(&frame, &wi.trans, j.at_origin, &ap);
+                let c = cross_s(&ax, &v, qd[i]);
+                let mut a: V6<T> = build(|e| x[e] + c[e]);
+                add_s(&ax, &mut a, qdd[i]);
+                let (m, f) = rigid_mul(&bodies[i], &a);
+                let b = bias_force(&bodies[i], &v);
+                wi.pa = [
+                    m[0] + b[0],
+                    m[1] + b[1],
+                    m[2] + b[2],
+                    f[0] + b[3],
+                    f[1] + b[4],
+                    f[2] + b[5],
+                ];
+                (wi.v, wi.a) = (v, a);
+            });
+        }
+        // Inward: each joint's torque, its force added to the parent's.
+        for i in (0..n).rev() {
+            let j = &joints[i];
+            by_axis!(j.axis, |ax| {
+                let (head, tail) = w.split_at_mut(i);
+                let wi = &tail[0];
+                tau[i] = s_dot(&ax, &wi.pa);
+                if let Some(pi) = j.parent {
+                    let frame = Frame::new(ax, j, &wi.rot, &wi.sc);
+                    let fp = force_to_parent(&frame, &wi.trans, j.at_origin, &wi.pa);
+                    let parent = &mut head[pi];
+                    for e in 0..6 {
+                        parent.pa[e] = parent.pa[e] + fp[e];
+                    }
+                }
+            });
+        }
     }
 }
 
