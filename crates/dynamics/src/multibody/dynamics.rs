@@ -194,6 +194,21 @@ impl KernelModel {
     pub(crate) fn dof(&self) -> usize {
         self.kin.dof()
     }
+
+    /// The kernels' check of their inputs: every slice of `xs` and
+    /// `tree` sized for this model.
+    fn check_sizes<'x>(&self, tree: &TreeWork<f64>, xs: impl IntoIterator<Item = &'x [f64]>) {
+        let n = self.dof();
+        for x in xs {
+            assert_eq!(x.len(), n, "state length {} != dof {n}", x.len());
+        }
+        assert_eq!(
+            tree.dof(),
+            n,
+            "workspace for {} joints, model has {n}",
+            tree.dof()
+        );
+    }
 }
 
 /// [`Model::aba_with_armature`] (`armature` `None`: [`Model::aba`]) on a
@@ -210,16 +225,8 @@ pub(crate) fn aba_kernel(
     armature: Option<&[f64]>,
     qdd: &mut [f64],
 ) {
-    let n = model.dof();
-    for x in [q, qd, tau, &*qdd].into_iter().chain(armature) {
-        assert_eq!(x.len(), n, "state length {} != dof {n}", x.len());
-    }
-    assert_eq!(
-        tree.dof(),
-        n,
-        "workspace for {} joints, model has {n}",
-        tree.dof()
-    );
+    let states = [q, qd, tau, &*qdd];
+    model.check_sizes(tree, states.into_iter().chain(armature));
     // On the best instruction set, as the lanes: the kernel's fused
     // multiply-adds are one instruction there, a libm call on the
     // baseline (the same bits either way).
@@ -249,16 +256,7 @@ pub(crate) fn rnea_kernel(
     qdd: &[f64],
     tau: &mut [f64],
 ) {
-    let n = model.dof();
-    for x in [q, qd, qdd, &*tau] {
-        assert_eq!(x.len(), n, "state length {} != dof {n}", x.len());
-    }
-    assert_eq!(
-        tree.dof(),
-        n,
-        "workspace for {} joints, model has {n}",
-        tree.dof()
-    );
+    model.check_sizes(tree, [q, qd, qdd, &*tau]);
     crate::simd::Arch::active().dispatch(super::tree::Rnea {
         kin: &model.kin,
         bodies: &model.bodies,

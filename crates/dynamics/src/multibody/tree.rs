@@ -192,6 +192,20 @@ impl Kinematics {
         self.joints.len()
     }
 
+    /// The spatial base acceleration that stands for gravity, `-g`.
+    #[inline(always)]
+    fn base_acceleration<T: Real>(&self) -> V6<T> {
+        let g = self.gravity;
+        [
+            k(0.0),
+            k(0.0),
+            k(0.0),
+            T::splat(-g[0]),
+            T::splat(-g[1]),
+            T::splat(-g[2]),
+        ]
+    }
+
     /// Each joint's `(leaf, first_child)`.
     #[cfg(test)]
     pub(crate) fn branch_flags(&self) -> Vec<(bool, bool)> {
@@ -1118,6 +1132,39 @@ impl<T: Real, const P: usize> pulp::WithSimd for Pass<'_, '_, T, P> {
     }
 }
 
+/// The coordinate-axis and general revolute joints' `(sin q, cos q)`,
+/// in a loop of their own: they depend on `q` alone, and the recursions
+/// after it wait on none of them.
+#[inline(always)]
+fn joint_sines<T: Real>(w: &mut [JointWork<T>], joints: &[JointKin], q: &[T]) {
+    for ((wi, j), &q) in w.iter_mut().zip(joints).zip(q) {
+        if matches!(j.axis, Axis::RevUnit(_) | Axis::Rev(_)) {
+            let (s, c) = q.sin_cos();
+            wi.sc = [s, c];
+        }
+    }
+}
+
+/// A joint's body velocity: the parent's `vp` (none at the root) in the
+/// joint's frame plus `S qd`.
+#[inline(always)]
+fn joint_velocity<T: Real>(
+    frame: &Frame<'_, T>,
+    trans: &V3<T>,
+    j: &JointKin,
+    vp: Option<V6<T>>,
+    qd: T,
+) -> V6<T> {
+    let vj = s_times(&frame.axis, qd);
+    match vp {
+        Some(vp) => {
+            let vp = motion_to_child(frame, trans, j.at_origin, &vp);
+            build(|e| vp[e] + vj[e])
+        }
+        None => vj,
+    }
+}
+
 /// [`aba`]'s first pass: placements, velocities, `c_i`, `I^A_i = I_i`,
 /// `p^A_i`.
 #[inline(always)]
@@ -1128,30 +1175,14 @@ fn forward_pass<T: Real>(args: &mut Aba<'_, T>) {
     let joints = &args.kin.joints[..n];
     let (bodies, q, qd) = (&args.bodies[..n], &args.q[..n], &args.qd[..n]);
     let w = &mut args.ws.j[..n];
-    // The revolute joints' sines and cosines first, in a loop of their
-    // own: they depend on `q` alone, and the recursion below waits on
-    // none of them.
-    for ((wi, j), &q) in w.iter_mut().zip(joints).zip(q) {
-        if matches!(j.axis, Axis::RevUnit(_) | Axis::Rev(_)) {
-            let (s, c) = q.sin_cos();
-            wi.sc = [s, c];
-        }
-    }
+    joint_sines(w, joints, q);
     for i in 0..n {
         let j = &joints[i];
         by_axis!(j.axis, |ax| {
             let vp = j.parent.map(|pi| w[pi].v);
             let wi = &mut w[i];
             joint_pose(&ax, j, q[i], &mut wi.rot, &mut wi.trans, &wi.sc);
-            let vj = s_times(&ax, qd[i]);
-            let v = match vp {
-                Some(vp) => {
-                    let frame = Frame::new(ax, j, &wi.rot, &wi.sc);
-                    let vp = motion_to_child(&frame, &wi.trans, j.at_origin, &vp);
-                    build(|e| vp[e] + vj[e])
-                }
-                None => vj,
-            };
+            let v = joint_velocity(&Frame::new(ax, j, &wi.rot, &wi.sc), &wi.trans, j, vp, qd[i]);
             wi.c = cross_s(&ax, &v, qd[i]);
             // (A parent's is set by its first child, `BackwardJoint`: in
             // the pass that adds to it, and not stored twice.)
@@ -1283,15 +1314,7 @@ fn acceleration_pass<T: Real>(args: &mut Aba<'_, T>) {
     let joints = &args.kin.joints[..n];
     let qdd = &mut args.qdd[..n];
     let w = &mut args.ws.j[..n];
-    let g = args.kin.gravity;
-    let a0: V6<T> = [
-        k(0.0),
-        k(0.0),
-        k(0.0),
-        T::splat(-g[0]),
-        T::splat(-g[1]),
-        T::splat(-g[2]),
-    ];
+    let a0 = args.kin.base_acceleration();
     for i in 0..n {
         let j = &joints[i];
         by_axis!(j.axis, |ax| {
@@ -1347,21 +1370,8 @@ impl<T: Real> pulp::WithSimd for Rnea<'_, T> {
         let (bodies, q, qd, qdd) = (&self.bodies[..n], &self.q[..n], &self.qd[..n], &self.qdd[..n]);
         let tau = &mut self.tau[..n];
         let w = &mut self.ws.j[..n];
-        let g = self.kin.gravity;
-        let a0: V6<T> = [
-            k(0.0),
-            k(0.0),
-            k(0.0),
-            T::splat(-g[0]),
-            T::splat(-g[1]),
-            T::splat(-g[2]),
-        ];
-        for ((wi, j), &q) in w.iter_mut().zip(joints).zip(q) {
-            if matches!(j.axis, Axis::RevUnit(_) | Axis::Rev(_)) {
-                let (s, c) = q.sin_cos();
-                wi.sc = [s, c];
-            }
-        }
+        let a0 = self.kin.base_acceleration();
+        joint_sines(w, joints, q);
         // Outward: placements, velocities, accelerations and each body's
         // force `I a + v x* (I v)` (held in `pa`).
         for i in 0..n {
@@ -1374,14 +1384,7 @@ impl<T: Real> pulp::WithSimd for Rnea<'_, T> {
                 let wi = &mut w[i];
                 joint_pose(&ax, j, q[i], &mut wi.rot, &mut wi.trans, &wi.sc);
                 let frame = Frame::new(ax, j, &wi.rot, &wi.sc);
-                let vj = s_times(&ax, qd[i]);
-                let v = match vp {
-                    Some(vp) => {
-                        let vp = motion_to_child(&frame, &wi.trans, j.at_origin, &vp);
-                        build(|e| vp[e] + vj[e])
-                    }
-                    None => vj,
-                };
+                let v = joint_velocity(&frame, &wi.trans, j, vp, qd[i]);
                 let x = motion_to_child(&frame, &wi.trans, j.at_origin, &ap);
                 let c = cross_s(&ax, &v, qd[i]);
                 let mut a: V6<T> = build(|e| x[e] + c[e]);
