@@ -10,7 +10,7 @@
 //! | [`model`] | bodies, joints, physical checks, the preallocated [`Workspace`] |
 //! | [`build`] | a description of links and joints checked, ordered and merged |
 //! | [`dynamics`] | RNEA, CRBA, ABA, gravity |
-//! | `tree` | ABA written once over [`crate::real::Real`] (one run and SIMD lanes), sparse joint axes |
+//! | `tree` | ABA written once over [`crate::real::Real`] (one run and SIMD lanes), and RNEA, with sparse joint axes |
 //! | [`coriolis`] | the Christoffel-consistent `C(q, qd)` (Property 2) |
 //! | [`regressor`] | `Y(q, qd, qd_r, qdd_r) theta` (Slotine-Li) |
 //! | [`urdf`] | URDF loading (`urdf-rs`) with `lock` |

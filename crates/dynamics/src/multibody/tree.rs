@@ -21,6 +21,9 @@
 //! - each joint's `sin_cos` is taken once per call, by the core's own
 //!   [`crate::trig::sin_cos`] (so the bits do not depend on the platform's
 //!   libm), and nothing is allocated: the buffers live in [`TreeWork`].
+//!
+//! The inverse dynamics CTC needs on any robot ([`Rnea`], RBDA table 5.1)
+//! is written with the same placements, sparse axes and buffers.
 
 // Spatial blocks indexed side by side (rows, columns, lanes of several
 // arrays) read best as `for e in 0..n`.
