@@ -231,10 +231,30 @@ impl ArmLaw {
                 gains: [kp, kd1, kd2, k, ki, a1, a2],
                 ..
             } => {
+                // Every slice cut to n up front: the loop then indexes
+                // without a bounds check per slice and joint.
+                let (rq, rqd, rqdd, q, qd, qdd) = (
+                    &rq[..n],
+                    &rqd[..n],
+                    &rqdd[..n],
+                    &cx.q[..n],
+                    &cx.qd[..n],
+                    &cx.qdd[..n],
+                );
+                let (kp, kd1, kd2, k, ki, a1, a2) = (
+                    &kp[..n],
+                    &kd1[..n],
+                    &kd2[..n],
+                    &k[..n],
+                    &ki[..n],
+                    &a1[..n],
+                    &a2[..n],
+                );
+                let (xc, u, dxc) = (&xc[..n], &mut u[..n], &mut dxc[..n]);
                 for i in 0..n {
-                    let e = rq[i] - cx.q[i];
-                    let de = rqd[i] - cx.qd[i];
-                    let dde = rqdd[i] - cx.qdd[i];
+                    let e = rq[i] - q[i];
+                    let de = rqd[i] - qd[i];
+                    let dde = rqdd[i] - qdd[i];
                     let s = a1[i] * e + a2[i] * de + dde; // eq 25
                     u[i] = kp[i] * e + kd1[i] * de + kd2[i] * dde + ki[i] * xc[i] + k[i] * sgn(s); // eqs 27-28
                     dxc[i] = s;
