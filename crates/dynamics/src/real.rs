@@ -27,6 +27,21 @@ pub fn sgn(x: f64) -> f64 {
     }
 }
 
+/// [`sgn`] as bit operations: `+-1` with `x`'s sign bit, masked to `+0`
+/// where `x` is zero or NaN (`x < 0 || x > 0` is one ordered compare).
+/// The same value as [`sgn`] for every `x`. In the lane kernel it is one
+/// compare and three logic operations (the logic on any of Zen 3's four
+/// FP pipes), where `sgn`'s two compares and a blend all take FP0 and
+/// FP1, the multiply pipes that llvm-mca finds busiest in the kernel
+/// (docs/performance.md "Session 21").
+#[inline(always)]
+#[allow(clippy::double_comparisons)] // `x != 0.0`, its suggestion, is true for NaN
+pub fn sgn_bits(x: f64) -> f64 {
+    let one = 1.0f64.to_bits() | (x.to_bits() & SIGN);
+    let nonzero = u64::from(x < 0.0 || x > 0.0).wrapping_neg();
+    f64::from_bits(one & nonzero)
+}
+
 /// `sat(x) = clamp(x, -1, 1)`, the boundary-layer switching of Table 1.
 #[inline]
 pub fn sat(x: f64) -> f64 {
@@ -223,7 +238,7 @@ impl Real for Lanes {
     }
     #[inline(always)]
     fn sgn(self) -> Self {
-        self.map(sgn)
+        self.map(sgn_bits)
     }
     #[inline(always)]
     fn sat(self) -> Self {
@@ -494,6 +509,30 @@ mod tests {
             for x in EDGES {
                 let want = x.clamp(-m, m).to_bits();
                 assert_eq!(clamp_sym(x, m).to_bits(), want, "x {x} m {m}");
+            }
+        }
+    }
+
+    /// `sgn_bits` (the lane kernel's `sgn`) is `sgn` bit for bit: the sign
+    /// of zero (`+0` for `-0`, `+0` and NaN of either sign), the smallest
+    /// subnormals, infinities; and the lanes' form lane by lane.
+    #[test]
+    fn sgn_bits_is_sgn() {
+        let nan_neg = f64::from_bits(f64::NAN.to_bits() | SIGN);
+        let tiny = f64::from_bits(1);
+        let extra = [nan_neg, tiny, -tiny, f64::MIN_POSITIVE, -f64::MAX, f64::MAX];
+        for x in EDGES.into_iter().chain(extra) {
+            assert_eq!(
+                sgn_bits(x).to_bits(),
+                sgn(x).to_bits(),
+                "x {x:e} ({:#x})",
+                x.to_bits()
+            );
+        }
+        for w in EDGES.chunks(LANES) {
+            let x = Lanes::from_fn(|l| w[l % w.len()]);
+            for l in 0..LANES {
+                assert_eq!(x.sgn().0[l].to_bits(), sgn(x.0[l]).to_bits(), "lane {l}");
             }
         }
     }
