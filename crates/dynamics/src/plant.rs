@@ -12,7 +12,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::actuator::Actuator;
-use crate::real::{build, Lane, Real};
+use crate::real::{build, lanes_map, sgn_v, Lane, Lanes, Real};
 use crate::robot::{coriolis_entries, Manipulator, Scara, ScaraCoefficients};
 use crate::{M3, V3};
 
@@ -223,6 +223,80 @@ impl<T: Real> PlantCoefficients<T> {
             (a11 * b[1] - a12 * b[0]) * inv_det,
             b[2] * self.inv_inertia_33,
         ]
+    }
+}
+
+/// [`PlantCoefficients`] for the kernel that holds a value per joint in
+/// the lanes of one vector (a lone PID-SMC run, `closed_loop::joints`):
+/// the 2x2 block's coefficients as scalars, the joint-wise ones as
+/// [`Lanes`] (joints 0-2, lane 3 zero).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct JointPlant {
+    k: PlantCoefficients,
+    damping: Lanes,
+    coulomb: Lanes,
+    torque_per_volt: Lanes,
+}
+
+impl JointPlant {
+    pub(crate) fn of(k: &PlantCoefficients) -> Self {
+        let joints = |v: [f64; 3]| Lanes([v[0], v[1], v[2], 0.0]);
+        Self {
+            k: *k,
+            damping: joints(k.damping),
+            coulomb: joints(k.coulomb),
+            torque_per_volt: joints(k.torque_per_volt),
+        }
+    }
+
+    /// [`PlantCoefficients::acceleration_at`] (eq 5) with `qd`, `u_f` and
+    /// `tau_d` a value per joint: the right-hand side `b` joint-wise on
+    /// `simd`'s vectors, Cramer's rule on the 2x2 block in scalars; the
+    /// same operations entry by entry, so the same bits (lane 3 is `0`).
+    #[inline(always)]
+    pub(crate) fn acceleration_at<S: pulp::Simd>(
+        &self,
+        simd: S,
+        (s2, c2): (f64, f64),
+        qd: &Lanes,
+        u_f: &Lanes,
+        tau_d: &Lanes,
+    ) -> Lanes {
+        let k = &self.k;
+        let [a11, a12, a22] = k.inertia_const;
+        let a11 = a11 + k.inertia_cos[0] * c2;
+        let a12 = a12 + k.inertia_cos[1] * c2;
+        let (qd1, qd2) = (qd.0[0], qd.0[1]);
+        let (c11, c12, c21) = coriolis_entries(k.coriolis, s2, qd1, qd2);
+        let c_qd = Lanes([c11 * qd1 + c12 * qd2, c21 * qd1, 0.0, 0.0]);
+        let ins = [
+            qd,
+            u_f,
+            &c_qd,
+            tau_d,
+            &self.damping,
+            &self.coulomb,
+            &self.torque_per_volt,
+        ];
+        let [b] = lanes_map(
+            simd,
+            ins,
+            #[inline(always)]
+            |[qd, u_f, c_qd, tau_d, d, c, t]| {
+                let friction = simd.add_f64s(simd.mul_f64s(d, qd), simd.mul_f64s(c, sgn_v(simd, qd)));
+                let driven = simd.sub_f64s(simd.mul_f64s(t, u_f), c_qd);
+                [simd.sub_f64s(simd.sub_f64s(driven, friction), tau_d)]
+            },
+        );
+        let det = a11 * a22 - a12 * a12;
+        let inv_det = 1.0 / det;
+        let b = b.0;
+        Lanes([
+            (a22 * b[0] - a12 * b[1]) * inv_det,
+            (a11 * b[1] - a12 * b[0]) * inv_det,
+            b[2] * k.inv_inertia_33,
+            0.0,
+        ])
     }
 }
 

@@ -209,6 +209,17 @@ impl Arch {
         }
     }
 
+    /// Whether a four-wide `f64` value is one register on this level
+    /// (x86-64-v3's AVX2): where the kernel that holds a lone run's state
+    /// across the joints pays off (`closed_loop::joints`).
+    pub(crate) fn four_wide(self) -> bool {
+        match self {
+            Arch::Baseline => false,
+            #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+            Arch::V3(_) => true,
+        }
+    }
+
     /// The level of the token.
     #[cfg(test)]
     pub(crate) fn level(self) -> Level {

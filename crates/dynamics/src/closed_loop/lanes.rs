@@ -393,9 +393,23 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> pulp::WithSimd
 }
 
 /// The group of the runs `idx` of `runs` (1 to [`LANES`] of them, with
-/// the same law, [`compatible`]): `f64` for one run, [`crate::real::Lanes`]
-/// for more.
+/// the same law, [`compatible`]): a lone PID-SMC run across its joints
+/// where the level has four-wide registers ([`super::joints`]), else
+/// [`kernel_group`].
 pub(super) fn group(runs: &[Run<'_>], idx: &[usize]) -> Box<dyn GroupStep> {
+    if let [run] = idx {
+        if let ControllerSpec::PidSmc(_) = runs[*run].controller {
+            if let Some(g) = super::joints::group(runs, *run) {
+                return g;
+            }
+        }
+    }
+    kernel_group(runs, idx)
+}
+
+/// The lane kernel's group of the runs `idx` of `runs`: `f64` for one
+/// run, [`crate::real::Lanes`] for more.
+pub(super) fn kernel_group(runs: &[Run<'_>], idx: &[usize]) -> Box<dyn GroupStep> {
     use crate::real::Lanes;
     fn make<T: Lane + 'static, L: KernelLaw<T, NC> + 'static, const NC: usize>(
         runs: &[Run<'_>],

@@ -30,6 +30,7 @@
 //! | `lockstep.rs` | a group of runs stepped together; which step code runs ([`Kernel`]) |
 //! | `lanes.rs` | the generic step kernel (the four laws, ideal), SIMD lanes |
 
+mod joints;
 mod lanes;
 mod lockstep;
 mod phases;
