@@ -429,6 +429,7 @@ impl pulp::WithSimd for Block<'_, '_, '_, '_> {
 #[cfg(test)]
 mod tests {
     use super::super::lanes::kernel_group;
+    use super::super::lockstep::tests::bits;
     use super::super::run::Run;
     use super::super::types::{SimOptions, SimOutput};
     use super::*;
@@ -458,27 +459,6 @@ mod tests {
         let mut run = runs.pop().unwrap();
         run.close(signals.current(n_steps));
         run.output()
-    }
-
-    fn bits(out: &SimOutput) -> Vec<u64> {
-        let (m, x) = (&out.metrics, &out.state);
-        [
-            m.iae,
-            m.isv,
-            m.max_error,
-            m.chattering,
-            x.q,
-            x.qd,
-            x.u_f,
-            x.iae,
-            x.isv,
-        ]
-        .iter()
-        .flat_map(|v| v.iter().map(|x| x.to_bits()))
-        .chain(x.xc.iter().map(|x| x.to_bits()))
-        .chain(out.diverged_at.map(f64::to_bits))
-        .chain([out.steps as u64])
-        .collect()
     }
 
     /// The joint kernel on every level this CPU has (the baseline's four
@@ -514,6 +494,7 @@ mod tests {
                     Box::new(JointGroup::new(runs, 0, arch).unwrap())
                 });
                 assert_eq!(bits(&got), bits(&want), "{name} on {level}");
+                assert_eq!(got.steps, want.steps, "{name} on {level}");
             }
         }
     }

@@ -172,11 +172,12 @@ impl pulp::WithSimd for GeneralSteps<'_, '_, '_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::super::{simulate, SimOutput, Status};
     use super::*;
 
-    fn bits(out: &SimOutput) -> Vec<u64> {
+    /// A run's output as bits: metrics, final state, time of divergence.
+    pub(in crate::closed_loop) fn bits(out: &SimOutput) -> Vec<u64> {
         let m = &out.metrics;
         let x = &out.state;
         [
