@@ -290,13 +290,19 @@ impl JointPlant {
         );
         let det = a11 * a22 - a12 * a12;
         let inv_det = 1.0 / det;
-        let b = b.0;
-        Lanes([
-            (a22 * b[0] - a12 * b[1]) * inv_det,
-            (a11 * b[1] - a12 * b[0]) * inv_det,
-            b[2] * k.inv_inertia_33,
-            0.0,
-        ])
+        // Cramer's two numerators four-wide (`a22 b0 - a12 b1`,
+        // `a11 b1 - a12 b0`), then joint 3's `b2` in their place, then one
+        // product with `(1/det, 1/det, 1/D33, 0)`: the scalar kernel's
+        // operations, with `b` read back from a vector twice, not five times.
+        let diag = Lanes([a22, a11, 0.0, 0.0]);
+        let off = Lanes([a12, a12, 0.0, 0.0]);
+        let swapped = Lanes([b.0[1], b.0[0], 0.0, 0.0]);
+        let [cramer] = lanes_map(simd, [&diag, &b, &off, &swapped], |[d, b, o, sw]| {
+            [simd.sub_f64s(simd.mul_f64s(d, b), simd.mul_f64s(o, sw))]
+        });
+        let num = Lanes([cramer.0[0], cramer.0[1], b.0[2], 0.0]);
+        let inv = Lanes([inv_det, inv_det, k.inv_inertia_33, 0.0]);
+        lanes_map(simd, [&num, &inv], |[n, i]| [simd.mul_f64s(n, i)])[0]
     }
 }
 
