@@ -13,9 +13,9 @@
 //! kernel on every level, and by every bit-identity test of the crate,
 //! which a lone PID-SMC run now takes through this kernel. It is chosen
 //! on x86-64-v3, where a four-wide value is one AVX2 register (a lone step
-//! 1,613 -> 1,303 instructions in its prototype, about 1.4x faster;
-//! docs/performance.md "Session 21"); on the baseline, where it would be
-//! four scalars per operation, the `f64` kernel runs.
+//! 1,613 -> 1,304 instructions, about 10-20 % less time in interleaved
+//! pairs; docs/performance.md "Session 21"); on the baseline, where it
+//! would be four scalars per operation, the `f64` kernel runs.
 
 use super::lanes::{GroupStep, LaneEnd};
 use super::phases::Phases;
@@ -51,8 +51,8 @@ fn first3(v: &J) -> [f64; 3] {
 }
 
 /// The kernel's operations on `simd`'s vectors (one AVX2 register per
-/// value on x86-64-v3): `a + b`, `a - b`, `a b`, `a b + c` rounded once,
-/// `|a|`, each lane the `f64` operation.
+/// value on x86-64-v3): `a - b`, `a b`, `a b + c` rounded once and `|a|`,
+/// each lane the `f64` operation.
 #[derive(Clone, Copy)]
 struct Ops<S>(S);
 
