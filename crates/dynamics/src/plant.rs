@@ -250,9 +250,10 @@ impl JointPlant {
     }
 
     /// [`PlantCoefficients::acceleration_at`] (eq 5) with `qd`, `u_f` and
-    /// `tau_d` a value per joint: the right-hand side `b` joint-wise on
-    /// `simd`'s vectors, Cramer's rule on the 2x2 block in scalars; the
-    /// same operations entry by entry, so the same bits (lane 3 is `0`).
+    /// `tau_d` a value per joint: the right-hand side `b` and Cramer's
+    /// numerators on `simd`'s vectors, the 2x2 block's entries, its
+    /// determinant and the Coriolis entries in scalars; the same
+    /// operations entry by entry, so the same bits (lane 3 is `0`).
     #[inline(always)]
     pub(crate) fn acceleration_at<S: pulp::Simd>(
         &self,

@@ -21,7 +21,7 @@ use super::lanes::{GroupStep, LaneEnd};
 use super::phases::Phases;
 use super::run::Run;
 use super::types::{State, RUNAWAY_Q, RUNAWAY_QD};
-use crate::controllers::{ControllerSpec, CtrlState, Gains, PidSmc};
+use crate::controllers::{CtrlState, Gains, PidSmc};
 use crate::integrator::STAGES;
 use crate::metrics::BoundaryLanes;
 use crate::plant::JointPlant;
@@ -285,26 +285,22 @@ pub(super) struct JointGroup {
     arch: Arch,
 }
 
-/// The group of the lone PID-SMC run `runs[run]` if the active level
-/// holds a four-wide value in one register (x86-64-v3), else `None` (the
-/// `f64` kernel then runs it).
-pub(super) fn group(runs: &[Run<'_>], run: usize) -> Option<Box<dyn GroupStep>> {
+/// The group of the lone run `runs[run]`, under the PID-SMC law `c`, if
+/// the active level holds a four-wide value in one register (x86-64-v3),
+/// else `None` (the `f64` kernel then runs it).
+pub(super) fn group(runs: &[Run<'_>], run: usize, c: &PidSmc) -> Option<Box<dyn GroupStep>> {
     let arch = Arch::active();
-    if !arch.four_wide() {
-        return None;
-    }
-    Some(Box::new(JointGroup::new(runs, run, arch)?))
+    arch.four_wide()
+        .then(|| Box::new(JointGroup::new(runs, run, c, arch)) as Box<dyn GroupStep>)
 }
 
 impl JointGroup {
-    /// The group of `runs[run]`, a PID-SMC run, stepped on `arch`.
-    fn new(runs: &[Run<'_>], run: usize, arch: Arch) -> Option<Self> {
+    /// The group of `runs[run]`, a run of the PID-SMC law `c`, stepped on
+    /// `arch`.
+    fn new(runs: &[Run<'_>], run: usize, c: &PidSmc, arch: Arch) -> Self {
         let r = &runs[run];
-        let ControllerSpec::PidSmc(c) = r.controller else {
-            return None;
-        };
         let actuator = &r.nominal.actuator;
-        Some(Self {
+        Self {
             run,
             done: false,
             bm: BoundaryLanes::gather(&[&r.bm]),
@@ -322,7 +318,7 @@ impl JointGroup {
             dt: r.dt,
             n_steps: r.n_steps,
             arch,
-        })
+        }
     }
 
     /// The right-hand side at a stage of the step whose nodes are `nodes`.
@@ -433,6 +429,7 @@ mod tests {
     use super::super::run::Run;
     use super::super::types::{SimOptions, SimOutput};
     use super::*;
+    use crate::controllers::ControllerSpec;
     use crate::scenario::Scenario;
     use crate::simd::Level;
 
@@ -470,6 +467,9 @@ mod tests {
     #[test]
     fn joint_kernel_is_the_f64_kernel_bit_for_bit() {
         let c = ControllerSpec::by_name("pid_smc").unwrap();
+        let ControllerSpec::PidSmc(law) = &c else {
+            unreachable!()
+        };
         let paper = Scenario::paper();
         let mut perturbed = Scenario::paper();
         perturbed.t_final = 4.0;
@@ -488,11 +488,16 @@ mod tests {
             if name == "coarse" {
                 assert!(want.diverged_at.is_some(), "the coarse step must diverge");
             }
+            if sc.actuator.limited() {
+                // The limits bind: without them the run is another one.
+                let mut free = sc.clone();
+                free.actuator.u_max = [f64::INFINITY; 3];
+                let unlimited = run_with(&free, &c, dt, &|runs| kernel_group(runs, &[0]));
+                assert_ne!(bits(&unlimited), bits(&want), "{name}: the limits must bind");
+            }
             for level in [Level::Baseline, Level::V3] {
                 let Some(arch) = Arch::of(level) else { continue };
-                let got = run_with(sc, &c, dt, &|runs| {
-                    Box::new(JointGroup::new(runs, 0, arch).unwrap())
-                });
+                let got = run_with(sc, &c, dt, &|runs| Box::new(JointGroup::new(runs, 0, law, arch)));
                 assert_eq!(bits(&got), bits(&want), "{name} on {level}");
                 assert_eq!(got.steps, want.steps, "{name} on {level}");
             }

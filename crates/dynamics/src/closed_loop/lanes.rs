@@ -398,8 +398,8 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> pulp::WithSimd
 /// [`kernel_group`].
 pub(super) fn group(runs: &[Run<'_>], idx: &[usize]) -> Box<dyn GroupStep> {
     if let [run] = idx {
-        if let ControllerSpec::PidSmc(_) = runs[*run].controller {
-            if let Some(g) = super::joints::group(runs, *run) {
+        if let ControllerSpec::PidSmc(c) = runs[*run].controller {
+            if let Some(g) = super::joints::group(runs, *run, c) {
                 return g;
             }
         }
