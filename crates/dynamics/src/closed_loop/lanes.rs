@@ -134,11 +134,14 @@ impl<T: Lane, const NC: usize> LaneState<T, NC> {
 pub(super) trait KernelLaw<T: Lane, const NC: usize>: Sized {
     /// Whether a lane group (`T::WIDTH > 1`) of the law steps RK4 with
     /// its four stages unrolled ([`rk4_step_stages`]) rather than three
-    /// in a loop ([`rk4_step_looped`], the same bits; lone `f64` runs
-    /// always loop). Chosen by instruction counts per sample-step of a
-    /// 64-sample batch (docs/performance.md "Session 6"): unrolled,
-    /// PID-SMC 551 and SMC 553 on x86-64-v3 against 619 and 581 looped;
-    /// looped, CTC 560 and IOSMC 1194 against 604 and 1339 unrolled.
+    /// in a loop ([`rk4_step_looped`], the same bits; lone `f64` runs and
+    /// the portable level always loop). Chosen by instruction counts per
+    /// sample-step of a 64-sample batch (docs/performance.md "Session
+    /// 6"): unrolled, PID-SMC 551 against 619 looped on x86-64-v3;
+    /// looped, CTC 560 and IOSMC 1194 against 604 and 1339 unrolled. SMC
+    /// loops although unrolled is faster (414 against 446 instructions,
+    /// session 22): its unrolled stages were a third of the crate's build,
+    /// and SMC stays far inside its target (2x PID-SMC's cost).
     const UNROLL_RK4: bool;
     /// The law of the runs `lane_runs` (one per lane, `T::WIDTH` of them,
     /// all with the same controller).
@@ -229,7 +232,7 @@ impl<T: Lane> KernelLaw<T, 0> for WithModel<T, Ctc> {
 }
 
 impl<T: Lane> KernelLaw<T, 0> for WithModel<T, Smc> {
-    const UNROLL_RK4: bool = true;
+    const UNROLL_RK4: bool = false;
     fn gather(runs: &[Run<'_>], lane_runs: &[usize]) -> Self {
         Self::gather_with(runs, lane_runs, |c| match c {
             ControllerSpec::Smc(c) => Some(*c),
@@ -368,9 +371,10 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> pulp::WithSimd
 {
     type Output = ();
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
         #[inline(always)]
-        fn steps<T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>(
+        fn steps<S: pulp::Simd, T: Lane, L: KernelLaw<T, NC>, A: Amplifier<T>, const NC: usize>(
+            simd: S,
             group: &mut LaneGroup<T, L, NC>,
             amplifier: A,
             n0: usize,
@@ -378,7 +382,7 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> pulp::WithSimd
             runs: &mut [Run<'_>],
         ) {
             for (k, nodes) in nodes.iter().enumerate() {
-                group.step(amplifier, n0 + k, nodes, |i, end| runs[i].end(end));
+                group.step(simd, amplifier, n0 + k, nodes, |i, end| runs[i].end(end));
                 if !group.running() {
                     break;
                 }
@@ -386,8 +390,8 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> pulp::WithSimd
         }
         // The block compiled once per amplifier type (no branch per stage).
         match self.group.u_max {
-            None => steps(self.group, Unlimited, self.n0, self.nodes, self.runs),
-            Some(m) => steps(self.group, Limited(m), self.n0, self.nodes, self.runs),
+            None => steps(simd, self.group, Unlimited, self.n0, self.nodes, self.runs),
+            Some(m) => steps(simd, self.group, Limited(m), self.n0, self.nodes, self.runs),
         }
     }
 }
@@ -462,13 +466,14 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
         }
     }
 
-    /// Step `n` of every live lane; a lane that diverges or finishes is
-    /// handed to `end` with the index of its run.
+    /// Step `n` of every live lane on the level `S`; a lane that diverges
+    /// or finishes is handed to `end` with the index of its run.
     // Always inlined: into `StepBlock::with_simd`, so it is compiled for
     // each instruction set.
     #[inline(always)]
-    fn step<A: Amplifier<T>>(
+    fn step<S: pulp::Simd, A: Amplifier<T>>(
         &mut self,
+        _simd: S,
         amplifier: A,
         n: usize,
         nodes: &Nodes,
@@ -485,7 +490,11 @@ impl<T: Lane, L: KernelLaw<T, NC>, const NC: usize> LaneGroup<T, L, NC> {
             trig: &self.trig,
             sines: StageSines::new(),
         };
-        let (x_next, (e, u_app)) = if L::UNROLL_RK4 && T::WIDTH > 1 {
+        // The portable level loops for every law: unrolled there, the
+        // four stages of a law's 12 scalar-wide values cost the build
+        // more than the rare machine without AVX2 gains (docs/performance.md,
+        // session 22).
+        let (x_next, (e, u_app)) = if L::UNROLL_RK4 && T::WIDTH > 1 && !S::IS_SCALAR {
             rk4_step_stages(&mut rhs, &self.x, self.dt)
         } else {
             rk4_step_looped(&mut rhs, &self.x, self.dt)
