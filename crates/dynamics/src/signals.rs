@@ -146,15 +146,34 @@ impl RefSums {
     }
 }
 
+/// `acc + a b` (`acc - a b` if `minus`), the product and the sum each
+/// rounded, on `simd`'s vectors (lanes a vector does not hold as `f64`).
+#[inline(always)]
+fn add_product<S: pulp::Simd>(simd: S, acc: &mut Row, a: &Row, b: &Row, minus: bool) {
+    let (acc_v, acc_t) = S::as_mut_simd_f64s(acc);
+    let ((a_v, a_t), (b_v, b_t)) = (S::as_simd_f64s(a), S::as_simd_f64s(b));
+    for ((x, &a), &b) in acc_v.iter_mut().zip(a_v).zip(b_v) {
+        let p = simd.mul_f64s(a, b);
+        *x = if minus {
+            simd.sub_f64s(*x, p)
+        } else {
+            simd.add_f64s(*x, p)
+        };
+    }
+    for ((x, &a), &b) in acc_t.iter_mut().zip(a_t).zip(b_t) {
+        *x = if minus { *x - a * b } else { *x + a * b };
+    }
+}
+
 impl RefTerm {
-    /// The term at `rot`'s current value, added to `r`.
+    /// The term at `rot`'s current value, added to `r`, lane by lane
+    /// (as vectors: left to LLVM, the padding lane made its vectorised
+    /// sums shuffle halves of registers).
     #[inline(always)]
-    fn add_to(&self, rot: &Rotor, r: &mut RefSums) {
-        for l in 0..4 {
-            r.q[l] += self.a[l] * rot.s[l];
-            r.qd[l] += self.aw[l] * rot.c[l];
-            r.qdd[l] -= self.aw2[l] * rot.s[l];
-        }
+    fn add_to<S: pulp::Simd>(&self, simd: S, rot: &Rotor, r: &mut RefSums) {
+        add_product(simd, &mut r.q, &self.a, &rot.s, false);
+        add_product(simd, &mut r.qd, &self.aw, &rot.c, false);
+        add_product(simd, &mut r.qdd, &self.aw2, &rot.s, true);
     }
 }
 
@@ -164,12 +183,10 @@ impl DistRow {
     /// leaves every sum as it is: a sum that starts at `+0` is never `-0`
     /// (the same bits as skipping the term, without a branch per term).
     #[inline(always)]
-    fn add_to(&self, rot: &Rotor, n: usize, tau: &mut Row) {
+    fn add_to<S: pulp::Simd>(&self, simd: S, rot: &Rotor, n: usize, tau: &mut Row) {
         for l in 0..4 {
             let s = if n >= self.on_step[l] { rot.s[l] } else { 0.0 };
-            for (tau, a) in tau.iter_mut().zip(&self.amp[l]) {
-                *tau += a * s;
-            }
+            add_product(simd, tau, &self.amp[l], &[s; 4], false);
         }
     }
 }
@@ -243,22 +260,22 @@ impl Signals {
     }
 
     #[inline(always)]
-    fn sample(&self, n: usize) -> (RefSample, V3) {
+    fn sample<S: pulp::Simd>(&self, simd: S, n: usize) -> (RefSample, V3) {
         let k = self.reference.len();
         let mut r = RefSums::new(&self.offset);
         for (t, rot) in self.reference.iter().zip(&self.rot[..k]) {
-            t.add_to(rot, &mut r);
+            t.add_to(simd, rot, &mut r);
         }
-        (r.sample(), self.sample_disturbance(n))
+        (r.sample(), self.sample_disturbance(simd, n))
     }
 
     /// The terms active at step `n`, summed in term order, four-wide.
     #[inline(always)]
-    fn sample_disturbance(&self, n: usize) -> V3 {
+    fn sample_disturbance<S: pulp::Simd>(&self, simd: S, n: usize) -> V3 {
         let k = self.reference.len();
         let mut tau = [0.0; 4];
         for (d, rot) in self.disturbance.iter().zip(&self.rot[k..]) {
-            d.add_to(rot, n, &mut tau);
+            d.add_to(simd, rot, n, &mut tau);
         }
         V3::new(tau[0], tau[1], tau[2])
     }
@@ -283,27 +300,33 @@ impl Signals {
     /// order.
     #[inline(always)]
     pub fn step(&mut self, n: usize) -> Nodes {
+        self.step_on(pulp::Scalar::new(), n)
+    }
+
+    /// [`Signals::step`] on `simd`'s vectors (the same bits).
+    #[inline(always)]
+    fn step_on<S: pulp::Simd>(&mut self, simd: S, n: usize) -> Nodes {
         let (r0, d0) = if n % ANCHOR_EVERY == 0 {
             if n > 0 {
                 self.anchor(n as f64 * self.h);
             }
-            self.sample(n)
+            self.sample(simd, n)
         } else {
             // The sinusoids have not moved since the last node of step
             // n - 1, so its reference and disturbance are this step's
             // first node (bit for bit), unless a term switches on now.
             // (A padding term's step 0 never matches here: step 0 anchors.)
             let d0 = if self.switches_at(n) {
-                self.sample_disturbance(n)
+                self.sample_disturbance(simd, n)
             } else {
                 self.last_tau
             };
             (self.last, d0)
         };
         self.rotate();
-        let (r1, d1) = self.sample(n);
+        let (r1, d1) = self.sample(simd, n);
         self.rotate();
-        let (r2, d2) = self.sample(n);
+        let (r2, d2) = self.sample(simd, n);
         self.last = r2;
         self.last_tau = d2;
         Nodes {
@@ -316,7 +339,7 @@ impl Signals {
     /// with the terms active at step `n` (after the last step: the signals
     /// at `t_final`, `n = n_steps`).
     pub fn current(&self, n: usize) -> (RefSample, V3) {
-        self.sample(n)
+        self.sample(pulp::Scalar::new(), n)
     }
 }
 
@@ -333,9 +356,9 @@ pub(crate) struct StepSignals<'a> {
 impl pulp::WithSimd for StepSignals<'_> {
     type Output = ();
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
         for n in self.steps {
-            self.out.push(self.signals.step(n));
+            self.out.push(self.signals.step_on(simd, n));
         }
     }
 }
