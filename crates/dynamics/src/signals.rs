@@ -366,6 +366,51 @@ impl pulp::WithSimd for StepSignals<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::simd::{Arch, Level};
+
+    /// A node's values as bits (so `-0` and `+0` differ).
+    fn node_bits(nodes: &Nodes) -> Vec<u64> {
+        let rows = nodes.r.iter().flat_map(|r| [r.q, r.qd, r.qdd]);
+        rows.chain(nodes.tau_d)
+            .flat_map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+            .collect()
+    }
+
+    /// The block generator (`StepSignals`, the sums on the level's
+    /// vectors) gives `Signals::step`'s bits (the same sums on
+    /// `pulp::Scalar`) on every level the machine has, through the
+    /// re-anchoring steps, with two rows of disturbance terms (five, two
+    /// switching on between anchors).
+    #[test]
+    fn every_level_generates_the_portable_bits() {
+        let traj = Trajectory::default();
+        let dist = Disturbance {
+            scale: 1.0,
+            t_on: vec![0.0; 5],
+            amplitude: (0..15).map(|i| 0.5 + 0.25 * i as f64).collect(),
+            omega: vec![1.0, 3.0, 5.0, 7.0, 2.5],
+            phase: vec![0.0, 0.3, -0.2, 1.0, 0.5],
+        };
+        let (h, on, n_steps) = (1e-4, vec![0, 300, 0, 513, 700], 1100);
+        let mut portable = Signals::new(&traj, &dist, h, on.clone());
+        let expect: Vec<Vec<u64>> = (0..n_steps).map(|n| node_bits(&portable.step(n))).collect();
+        for level in Level::ALL {
+            let Some(arch) = Arch::of(level) else { continue };
+            let mut sig = Signals::new(&traj, &dist, h, on.clone());
+            let mut got = Vec::new();
+            for n0 in (0..n_steps).step_by(64) {
+                arch.dispatch(StepSignals {
+                    signals: &mut sig,
+                    steps: n0..(n0 + 64).min(n_steps),
+                    out: &mut got,
+                });
+            }
+            assert_eq!(got.len(), n_steps);
+            for (n, (nodes, want)) in got.iter().zip(&expect).enumerate() {
+                assert_eq!(&node_bits(nodes), want, "{} step {n}", level.as_str());
+            }
+        }
+    }
 
     /// The disturbance a step reads: at the re-anchoring steps, where the
     /// sinusoids are evaluated directly, node 0 is `Disturbance::torque`
