@@ -21,7 +21,7 @@ use super::lanes::{GroupStep, LaneEnd};
 use super::phases::Phases;
 use super::run::Run;
 use super::types::{State, RUNAWAY_Q, RUNAWAY_QD};
-use crate::controllers::{CtrlState, Gains, PidSmc};
+use crate::controllers::{CtrlState, Gains, PidSmc, PidSmcGainSet};
 use crate::integrator::STAGES;
 use crate::metrics::BoundaryLanes;
 use crate::plant::JointPlant;
@@ -57,45 +57,48 @@ fn first3(v: &J) -> [f64; 3] {
 struct Ops<S>(S);
 
 impl<S: pulp::Simd> Ops<S> {
+    /// `f` on the vectors of `ins` (`real::lanes_map` with one result).
     #[inline(always)]
-    fn sub(self, a: &J, b: &J) -> J {
+    fn map<const N: usize>(self, ins: [&J; N], f: impl Fn(S, [S::f64s; N]) -> S::f64s) -> J {
         let s = self.0;
         lanes_map(
             s,
+            ins,
+            #[inline(always)]
+            |v| [f(s, v)],
+        )[0]
+    }
+    #[inline(always)]
+    fn sub(self, a: &J, b: &J) -> J {
+        self.map(
             [a, b],
             #[inline(always)]
-            |[a, b]| [s.sub_f64s(a, b)],
-        )[0]
+            |s, [a, b]| s.sub_f64s(a, b),
+        )
     }
     #[inline(always)]
     fn mul(self, a: &J, b: &J) -> J {
-        let s = self.0;
-        lanes_map(
-            s,
+        self.map(
             [a, b],
             #[inline(always)]
-            |[a, b]| [s.mul_f64s(a, b)],
-        )[0]
+            |s, [a, b]| s.mul_f64s(a, b),
+        )
     }
     #[inline(always)]
     fn mul_add(self, a: &J, b: &J, c: &J) -> J {
-        let s = self.0;
-        lanes_map(
-            s,
+        self.map(
             [a, b, c],
             #[inline(always)]
-            |[a, b, c]| [s.mul_add_f64s(a, b, c)],
-        )[0]
+            |s, [a, b, c]| s.mul_add_f64s(a, b, c),
+        )
     }
     #[inline(always)]
     fn abs(self, a: &J) -> J {
-        let s = self.0;
-        lanes_map(
-            s,
+        self.map(
             [a],
             #[inline(always)]
-            |[a]| [s.abs_f64s(a)],
-        )[0]
+            |s, [a]| s.abs_f64s(a),
+        )
     }
 }
 
@@ -182,13 +185,7 @@ impl JointState {
 /// PID-SMC's gains and the filter's bandwidth, a value per joint.
 #[derive(Debug, Clone, Copy)]
 struct Law {
-    kp: J,
-    kd1: J,
-    kd2: J,
-    k: J,
-    ki: J,
-    a1: J,
-    a2: J,
+    gains: PidSmcGainSet<J>,
     gamma: J,
 }
 
@@ -196,13 +193,7 @@ impl Law {
     fn of(c: &PidSmc) -> Self {
         let g = |v: &Gains| joints([v[0], v[1], v[2]]);
         Self {
-            kp: g(&c.kp),
-            kd1: g(&c.kd1),
-            kd2: g(&c.kd2),
-            k: g(&c.k),
-            ki: g(&c.ki),
-            a1: g(&c.a1),
-            a2: g(&c.a2),
+            gains: PidSmcGainSet::of(c, g),
             gamma: g(&c.gamma),
         }
     }
@@ -241,9 +232,10 @@ fn rhs<S: pulp::Simd>(
     let qdd = plant.acceleration_at(simd, sc, &x.qd, &v, &tau_d);
     let dde = o.sub(&of_v3(&r.qdd), &qdd);
     // Eqs 25-28, as `PidSmcGains::law_of`.
-    let s = o.mul_add(&law.a1, &e, &o.mul_add(&law.a2, &de, &dde));
+    let g = &law.gains;
+    let s = o.mul_add(&g.a1, &e, &o.mul_add(&g.a2, &de, &dde));
     let switching = o.mul(
-        &law.k,
+        &g.k,
         &lanes_map(
             simd,
             [&s],
@@ -251,11 +243,11 @@ fn rhs<S: pulp::Simd>(
             |[s]| [sgn_v(simd, s)],
         )[0],
     );
-    let integral = o.mul_add(&law.ki, &x.xc, &switching);
+    let integral = o.mul_add(&g.ki, &x.xc, &switching);
     let u = o.mul_add(
-        &law.kp,
+        &g.kp,
         &e,
-        &o.mul_add(&law.kd1, &de, &o.mul_add(&law.kd2, &dde, &integral)),
+        &o.mul_add(&g.kd1, &de, &o.mul_add(&g.kd2, &dde, &integral)),
     );
     let du_f = o.mul(&law.gamma, &o.sub(&u, &x.u_f)); // eq 13
     let d = JointState {

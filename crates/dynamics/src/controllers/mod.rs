@@ -17,7 +17,7 @@ mod smc;
 pub use ctc::Ctc;
 pub use gains::{AdaptationGains, Gains, JointValues, MAX_JOINTS};
 pub use iosmc::Iosmc;
-pub use pid_smc::{PidSmc, PidSmcGains};
+pub use pid_smc::{PidSmc, PidSmcGainSet, PidSmcGains};
 pub use smc::Smc;
 
 use nalgebra::SVector;

@@ -62,28 +62,24 @@ impl PidSmc {
     }
 }
 
-/// The gains of a [`PidSmc`] as values of the step kernels' scalar `T`,
-/// made once per run or lane group: a lane group's gains are then vectors
-/// in memory, which the law's products read as operands, where gains
-/// splatted at each stage cost one broadcast per gain and stage (holding
-/// them as vectors saved 13.7 of a PID-SMC batch's 468.5 instructions per
-/// sample-step; docs/performance.md, session 14).
+/// The seven gains of a [`PidSmc`] (eqs 25-28), each as a `G`: the
+/// step kernels' per-joint values (`[T; 3]`, [`PidSmcGains`]) or a lone
+/// run's one vector across the joints.
 #[derive(Debug, Clone, Copy)]
-pub struct PidSmcGains<T> {
-    kp: [T; 3],
-    kd1: [T; 3],
-    kd2: [T; 3],
-    k: [T; 3],
-    ki: [T; 3],
-    a1: [T; 3],
-    a2: [T; 3],
+pub struct PidSmcGainSet<G> {
+    pub(crate) kp: G,
+    pub(crate) kd1: G,
+    pub(crate) kd2: G,
+    pub(crate) k: G,
+    pub(crate) ki: G,
+    pub(crate) a1: G,
+    pub(crate) a2: G,
 }
 
-impl<T: Real> PidSmcGains<T> {
-    /// `c`'s gains in every lane.
+impl<G> PidSmcGainSet<G> {
+    /// `c`'s gains, each through `g`.
     #[inline(always)]
-    pub fn splat(c: &PidSmc) -> Self {
-        let g = |v: &Gains| build(|i| T::splat(v[i]));
+    pub fn of(c: &PidSmc, g: impl Fn(&Gains) -> G) -> Self {
         Self {
             kp: g(&c.kp),
             kd1: g(&c.kd1),
@@ -93,6 +89,22 @@ impl<T: Real> PidSmcGains<T> {
             a1: g(&c.a1),
             a2: g(&c.a2),
         }
+    }
+}
+
+/// The gains of a [`PidSmc`] as values of the step kernels' scalar `T`,
+/// made once per run or lane group: a lane group's gains are then vectors
+/// in memory, which the law's products read as operands, where gains
+/// splatted at each stage cost one broadcast per gain and stage (holding
+/// them as vectors saved 13.7 of a PID-SMC batch's 468.5 instructions per
+/// sample-step; docs/performance.md, session 14).
+pub type PidSmcGains<T> = PidSmcGainSet<[T; 3]>;
+
+impl<T: Real> PidSmcGainSet<[T; 3]> {
+    /// `c`'s gains in every lane.
+    #[inline(always)]
+    pub fn splat(c: &PidSmc) -> Self {
+        Self::of(c, |v| build(|i| T::splat(v[i])))
     }
 
     /// Eqs 25-28: `(u, S)` from `e`, `de`, `dde` and `int(S)`.

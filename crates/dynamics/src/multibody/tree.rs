@@ -1217,29 +1217,21 @@ fn backward_pass<S: pulp::Simd, T: Real>(simd: S, args: &mut Aba<'_, T>) {
             }
         };
     }
-    // The portable level (no AVX2, a machine from before 2013) takes the
-    // general function for every joint: the same operations, so the same
-    // bits, with the axis and `R0` matched at run time. Its 20
-    // specialisations, each a four-lane value as four scalars, were 40 %
-    // of the crate's machine code and of its build (docs/performance.md,
-    // session 22).
-    if S::IS_SCALAR {
-        for i in (0..args.kin.dof()).rev() {
-            let j = &args.kin.joints[i];
-            if j.parent.is_some() && !j.first_child {
-                outlined(simd, BackwardJoint::<_, 3, 4, false>(args, i));
-            } else {
-                outlined(simd, BackwardJoint::<_, 3, 4, true>(args, i));
-            }
-        }
-        return;
-    }
     for i in (0..args.kin.dof()).rev() {
         let j = &args.kin.joints[i];
         // (A later child of a branch, one that adds to its parent's
         // articulated inertia, takes the general function.)
         if j.parent.is_some() && !j.first_child {
             outlined(simd, BackwardJoint::<_, 3, 4, false>(args, i));
+            continue;
+        }
+        // So does every joint on the portable level (no AVX2): the same
+        // operations, so the same bits, with the axis and `R0` matched at
+        // run time. Its 20 specialisations, each four-lane value as four
+        // scalars, were 40 % of the crate's machine code and of its build
+        // (docs/performance.md, session 22).
+        if S::IS_SCALAR {
+            outlined(simd, BackwardJoint::<_, 3, 4, true>(args, i));
             continue;
         }
         match j.axis {
